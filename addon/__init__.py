@@ -1,0 +1,1 @@
+"""Eye Servo's code: ``servo`` (the mathematics, numpy only) and ``rig`` (Blender glue)."""

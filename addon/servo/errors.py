@@ -1,0 +1,32 @@
+"""The one exception type of the servo core.
+
+Every bad input (a target behind the eye, a degenerate feature, a singular task,
+NaN input, mismatched sizes, inverted limits ...) raises :class:`ServoError` with a
+sentence a user can read; the core never returns NaN.
+"""
+
+import numpy as np
+
+
+class ServoError(ValueError):
+    """Raised for input the visual-servo core cannot work with."""
+
+
+def finite_array(value, name, shape=None):
+    """``value`` as a float array, checked finite and (optionally) of ``shape``.
+
+    ``shape`` may contain ``None`` for a free dimension.
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ServoError(f"{name} must be numbers, got {value!r}") from exc
+    if shape is not None:
+        if array.ndim != len(shape) or any(
+            want is not None and have != want for have, want in zip(array.shape, shape)
+        ):
+            want_text = "x".join("n" if s is None else str(s) for s in shape) or "a scalar"
+            raise ServoError(f"{name} must have shape {want_text}, got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ServoError(f"{name} contains NaN or infinite values")
+    return array

@@ -1,0 +1,128 @@
+"""Ellipse features from image moments, for spheres and circles.
+
+An ellipse in the image is described by its area a, centroid (xc, yc) and normalized
+centred second moments n20, n11, n02 (mu_ij / a), the form ViSP's ``vpFeatureEllipse``
+uses. Its interaction matrix comes from that of the raw moments m_ij of an image region
+whose points lie on the plane 1/Z = A x + B y + C (Chaumette, "Image moments: a general
+and useful set of features for visual servoing", IEEE T-RO 2004, eq. 13):
+
+    m_vx = -i (A m_ij + B m_i-1,j+1 + C m_i-1,j) - A m_ij
+    m_vy = -j (A m_i+1,j-1 + B m_ij + C m_i,j-1) - B m_ij
+    m_vz = (i + j + 3)(A m_i+1,j + B m_i,j+1 + C m_ij) - C m_ij
+    m_wx = (i + j + 3) m_i,j+1 + j m_i,j-1
+    m_wy = -(i + j + 3) m_i+1,j - i m_i-1,j
+    m_wz = i m_i-1,j+1 - j m_i+1,j-1
+
+and the chain rule. The same holds for a sphere's outline with its limb plane, since a
+point of the occluding contour moves, normal to the outline, as a fixed point would.
+"""
+
+import numpy as np
+
+from ..errors import ServoError
+from .feature import Feature
+
+
+class Ellipse:
+    """An image ellipse {u : (u - centre)^T S (u - centre) <= 1} in normalized coordinates."""
+
+    def __init__(self, centre, shape_matrix):
+        self.centre = np.asarray(centre, dtype=float)
+        self.shape_matrix = np.asarray(shape_matrix, dtype=float)
+        # Second moments of the filled ellipse over its area: S^-1 / 4.
+        self.covariance = np.linalg.inv(self.shape_matrix) / 4.0
+        self.area = np.pi / np.sqrt(np.linalg.det(self.shape_matrix))
+
+    @classmethod
+    def from_conic(cls, conic):
+        """The ellipse d^T M d >= 0, d = (x, y, 1), M symmetric 3x3 (inside positive)."""
+        Q = conic[:2, :2]
+        b = conic[:2, 2]
+        try:
+            centre = -np.linalg.solve(Q, b)
+        except np.linalg.LinAlgError:
+            raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)") from None
+        value_at_centre = conic[2, 2] + b @ centre
+        if value_at_centre <= 0.0:
+            raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)")
+        S = -Q / value_at_centre
+        if S[0, 0] <= 0.0 or np.linalg.det(S) <= 0.0:
+            raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)")
+        return cls(centre, S)
+
+    def raw_moments(self):
+        """Raw moments m[i, j] of the filled ellipse for i + j <= 3 (4x4 array)."""
+        a = self.area
+        x, y = self.centre
+        sxx, sxy, syy = self.covariance[0, 0], self.covariance[0, 1], self.covariance[1, 1]
+        m = np.zeros((4, 4))
+        m[0, 0] = a
+        m[1, 0] = a * x
+        m[0, 1] = a * y
+        m[2, 0] = a * (x * x + sxx)
+        m[1, 1] = a * (x * y + sxy)
+        m[0, 2] = a * (y * y + syy)
+        # third centred moments of an ellipse vanish
+        m[3, 0] = a * (x ** 3 + 3 * x * sxx)
+        m[2, 1] = a * (x * x * y + y * sxx + 2 * x * sxy)
+        m[1, 2] = a * (x * y * y + x * syy + 2 * y * sxy)
+        m[0, 3] = a * (y ** 3 + 3 * y * syy)
+        return m
+
+    def features(self, plane):
+        """(area, xc, yc, n20, n11, n02) and their 6x6 interaction matrix.
+
+        ``plane`` is (A, B, C) with 1/Z = A x + B y + C on the outline's 3D points.
+        """
+        A, B, C = plane
+        m = self.raw_moments()
+
+        def get(i, j):
+            return m[i, j] if i >= 0 and j >= 0 else 0.0
+
+        def moment_interaction(i, j):
+            mij = m[i, j]
+            k = i + j + 3
+            return np.array([
+                -i * (A * mij + B * get(i - 1, j + 1) + C * get(i - 1, j)) - A * mij,
+                -j * (A * get(i + 1, j - 1) + B * mij + C * get(i, j - 1)) - B * mij,
+                k * (A * m[i + 1, j] + B * m[i, j + 1] + C * mij) - C * mij,
+                k * m[i, j + 1] + j * get(i, j - 1),
+                -k * m[i + 1, j] - i * get(i - 1, j),
+                i * get(i - 1, j + 1) - j * get(i + 1, j - 1),
+            ])
+
+        a = m[0, 0]
+        xc, yc = m[1, 0] / a, m[0, 1] / a
+        L00 = moment_interaction(0, 0)
+        L10, L01 = moment_interaction(1, 0), moment_interaction(0, 1)
+        L20, L11, L02 = moment_interaction(2, 0), moment_interaction(1, 1), moment_interaction(0, 2)
+        L_xc = (L10 - xc * L00) / a
+        L_yc = (L01 - yc * L00) / a
+        n20 = m[2, 0] / a - xc * xc
+        n11 = m[1, 1] / a - xc * yc
+        n02 = m[0, 2] / a - yc * yc
+        L_n20 = (L20 - m[2, 0] / a * L00) / a - 2 * xc * L_xc
+        L_n11 = (L11 - m[1, 1] / a * L00) / a - yc * L_xc - xc * L_yc
+        L_n02 = (L02 - m[0, 2] / a * L00) / a - 2 * yc * L_yc
+        value = np.array([a, xc, yc, n20, n11, n02])
+        return value, np.vstack([L00, L_xc, L_yc, L_n20, L_n11, L_n02])
+
+
+def ellipse_feature(ellipse, plane, form):
+    """Feature of an image ellipse in one of the forms ``CENTROID_AREA`` or ``MOMENTS``.
+
+    ``CENTROID_AREA`` is (xc, yc, a) as in eq. 15 (general, not only centred);
+    ``MOMENTS`` is (xc, yc, n20, n11, n02) as ViSP's ``vpFeatureEllipse``;
+    ``CENTROID_RADIUS`` is (xc, yc, r) with r = sqrt(a / pi), the apparent radius.
+    """
+    value, L = ellipse.features(plane)
+    if form == "CENTROID_AREA":
+        return Feature(value[[1, 2, 0]], L[[1, 2, 0]])
+    if form == "MOMENTS":
+        return Feature(value[1:], L[1:])
+    if form == "CENTROID_RADIUS":
+        radius = np.sqrt(value[0] / np.pi)
+        L_radius = L[0] / (2.0 * np.pi * radius)
+        return Feature(np.array([value[1], value[2], radius]), np.vstack([L[1], L[2], L_radius]))
+    raise ServoError(f"unknown ellipse form {form!r}: use 'CENTROID_AREA', 'CENTROID_RADIUS' or 'MOMENTS'")

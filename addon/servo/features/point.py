@@ -1,0 +1,56 @@
+"""Point feature: normalized image coordinates (x, y) and their interaction matrix (eq. 14).
+
+Several points stacked (eq. 13) describe a segment or a polygon such as the four
+corners of a painting.
+"""
+
+import numpy as np
+
+from ..errors import ServoError, finite_array
+from .feature import Feature
+
+MIN_DEPTH = 1e-6
+
+
+def point_interaction(x, y, depth):
+    """The 2x6 interaction matrix of eq. 14 for the image point (x, y) at depth Z."""
+    inv_z = 1.0 / depth
+    return np.array([
+        [-inv_z, 0.0, x * inv_z, x * y, -(1.0 + x * x), y],
+        [0.0, -inv_z, y * inv_z, 1.0 + y * y, -x * y, -x],
+    ])
+
+
+def point_feature(point):
+    """Feature of one 3D point given in the camera frame."""
+    X, Y, Z = finite_array(point, "point", (3,))
+    if Z <= MIN_DEPTH:
+        raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
+    x, y = X / Z, Y / Z
+    return Feature(np.array([x, y]), point_interaction(x, y, Z))
+
+
+def points_feature(points):
+    """Features of N points (N, 3) in the camera frame, stacked as (x1, y1, x2, y2, ...)."""
+    points = finite_array(points, "points", (None, 3))
+    if len(points) == 0:
+        raise ServoError("no points given")
+    depth = points[:, 2]
+    if np.any(depth <= MIN_DEPTH):
+        raise ServoError("a target point is behind the eye or on the eye itself (depth <= 0)")
+    inv_z = 1.0 / depth
+    x = points[:, 0] * inv_z
+    y = points[:, 1] * inv_z
+    n = len(points)
+    L = np.zeros((n, 2, 6))
+    L[:, 0, 0] = -inv_z
+    L[:, 0, 2] = x * inv_z
+    L[:, 0, 3] = x * y
+    L[:, 0, 4] = -(1.0 + x * x)
+    L[:, 0, 5] = y
+    L[:, 1, 1] = -inv_z
+    L[:, 1, 2] = y * inv_z
+    L[:, 1, 3] = 1.0 + y * y
+    L[:, 1, 4] = -x * y
+    L[:, 1, 5] = -x
+    return Feature(np.column_stack([x, y]).ravel(), L.reshape(2 * n, 6))

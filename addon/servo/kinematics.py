@@ -1,0 +1,46 @@
+"""The chain Jacobian J(q): joint velocities to the eye camera's twist (eq. 5, T_c = J(q) q').
+
+The rig layer turns each degree of freedom into an axis in world space (the rotation
+axis of a revolute DoF, through a pivot point, or the direction of a translation DoF);
+this module turns those into the 6 x n matrix J whose columns are camera twists
+(vx, vy, vz, wx, wy, wz) in the camera frame of ``camera.py``:
+
+    revolute DoF i:   w = a_i,  v = a_i x (c - p_i)
+    prismatic DoF i:  w = 0,    v = a_i
+
+with c the camera origin and both vectors rotated into the camera frame by R_wc^T.
+"""
+
+import numpy as np
+
+from .errors import ServoError, finite_array
+
+
+def camera_jacobian(axes, pivots, prismatic, camera_rotation, camera_origin):
+    """The 6 x n Jacobian of the camera twist (camera frame) with respect to q.
+
+    axes (n, 3): unit axes in world space; pivots (n, 3): a point on each revolute axis;
+    prismatic (n,) bool: translation DoF; camera_rotation (3, 3): columns are the camera
+    frame's x (right), y (down), z (forward) axes in world space; camera_origin (3,).
+    """
+    axes = finite_array(axes, "joint axes", (None, 3))
+    n = len(axes)
+    if n == 0:
+        raise ServoError("the chain has no degree of freedom")
+    pivots = finite_array(pivots, "joint pivots", (n, 3))
+    prismatic = np.asarray(prismatic, dtype=bool).reshape(n)
+    rotation = finite_array(camera_rotation, "camera rotation", (3, 3))
+    origin = finite_array(camera_origin, "camera origin", (3,))
+    linear = np.cross(axes, origin - pivots)
+    angular = axes.copy()
+    linear[prismatic] = axes[prismatic]
+    angular[prismatic] = 0.0
+    J = np.empty((6, n))
+    J[:3] = rotation.T @ linear.T
+    J[3:] = rotation.T @ angular.T
+    return J
+
+
+def task_jacobian(interaction, jacobian):
+    """H = L J(q): feature velocities from joint velocities (eq. 4-5)."""
+    return interaction @ jacobian

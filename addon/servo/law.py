@@ -1,0 +1,153 @@
+"""The visual-servo control law in joint space (eq. 1, 2, 6, 9-11).
+
+Given H = L J(q) (l x n), the feature error e = s - s* (l,), the joints q and their
+limits, ``servo_step`` returns the joint velocity q' for one step of length dt so that
+the task error decreases as exp(-lambda t):
+
+    e1 = C e,  J1 = C H          (eq. 6; C = U_m^T from the SVD of H, m = rank H)
+    q'1 = J1^+ (-lambda e1 - (1 - lambda dt) C ds/dt)   main task (eq. 1-2)
+    q'  = q'1 + secondary         NONE, GRADIENT (eq. 7-8) or REDUNDANCY (eq. 9-12)
+
+then the final guarantee of ``saturation.py`` (joint and speed limits never crossed).
+
+Feed-forward: ds/dt is the feature motion not caused by the eye (a moving target,
+see ``feedforward.py``). Over one discrete step, the error seen after the step is
+e+ = e + dt (H q' + ds/dt); the factor (1 - lambda dt) makes e+ = (1 - lambda dt) e+_prev
+exactly for a target at constant velocity, where the plain term would leave one frame of
+target motion as lag.
+
+Per-joint ``weights`` (>= 0) give the weighted pseudo-inverse D (H D)^+ with D = diag
+(sqrt(w)): a joint of weight 4 moves about twice as readily as one of weight 1, and a
+joint of weight 0 does not move at all.
+"""
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import ServoError
+from .limits import JointLimits, gradient_velocity, redundancy_velocity
+from .saturation import saturate_in_null_space, velocity_bounds
+
+METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
+
+
+@dataclass(frozen=True)
+class ServoSettings:
+    """Parameters of the law.
+
+    gain: lambda (1/s); method: joint-limit avoidance, one of ``METHODS``;
+    rho: activation threshold, fraction of each joint's range (eq. 7);
+    rho1: REDUNDANCY's stop threshold (eq. 12), 0 < rho1 < rho;
+    alpha: GRADIENT's amplitude (eq. 8); rank_tolerance: relative singular-value cut.
+    """
+
+    gain: float = 3.0
+    method: str = "REDUNDANCY"
+    rho: float = 0.1
+    rho1: float = 0.03
+    alpha: float = 1.0
+    rank_tolerance: float = 1e-6
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ServoError(f"joint-limit method must be one of {METHODS}, got {self.method!r}")
+        if not (np.isfinite(self.gain) and self.gain > 0.0):
+            raise ServoError(f"the gain must be a positive number (1/s), got {self.gain}")
+        if not 0.0 < self.rho < 0.5:
+            raise ServoError(f"rho must be between 0 and 0.5, got {self.rho}")
+        if not 0.0 <= self.rho1 < self.rho:
+            raise ServoError(f"rho1 must be between 0 and rho ({self.rho}), got {self.rho1}")
+        if not (np.isfinite(self.alpha) and self.alpha >= 0.0):
+            raise ServoError(f"alpha must be a non-negative number, got {self.alpha}")
+
+
+class StepResult(NamedTuple):
+    """One step of the law.
+
+    velocity: q' (n,); task_scale: 1 when the whole task was done, less when the
+    limits forced it down (0: the task could not move at all); rank: m;
+    critical: axes braked by the avoidance method; saturated: axes held at a bound
+    by the final guarantee.
+    """
+
+    velocity: np.ndarray
+    task_scale: float
+    rank: int
+    critical: np.ndarray
+    saturated: np.ndarray
+
+
+def _check(H, error, q, dt, limits, weights, feature_velocity):
+    H = np.asarray(H, dtype=float)
+    error = np.asarray(error, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if H.ndim != 2 or H.shape[1] == 0:
+        raise ServoError(f"H must be an l x n matrix with n >= 1, got shape {H.shape}")
+    l, n = H.shape
+    if l == 0:
+        raise ServoError("the task has no feature")
+    if error.shape != (l,):
+        raise ServoError(f"the error has {error.size} values but H has {l} rows")
+    if q.shape != (n,):
+        raise ServoError(f"q has {q.size} values but H has {n} columns")
+    if limits.size != n:
+        raise ServoError(f"the limits are for {limits.size} joints but H has {n} columns")
+    if not (np.isfinite(H).all() and np.isfinite(error).all() and np.isfinite(q).all()):
+        raise ServoError("H, the error or q contains NaN or infinite values")
+    if not (np.isfinite(dt) and dt > 0.0):
+        raise ServoError(f"the time step must be a positive number, got {dt}")
+    if weights is None:
+        scale = np.ones(n)
+    else:
+        weights = np.asarray(weights, dtype=float)
+        if weights.shape != (n,) or not np.isfinite(weights).all() or (weights < 0).any():
+            raise ServoError(f"joint weights must be {n} non-negative numbers")
+        if not weights.any():
+            raise ServoError("every joint has weight 0, so nothing can move")
+        scale = np.sqrt(weights)
+    if feature_velocity is not None:
+        feature_velocity = np.asarray(feature_velocity, dtype=float)
+        if feature_velocity.shape != (l,) or not np.isfinite(feature_velocity).all():
+            raise ServoError(f"the feature velocity must be {l} finite numbers")
+    return H, error, q, scale, feature_velocity
+
+
+def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None):
+    """Joint velocity q' for one step of length dt (see the module docstring)."""
+    if limits is None:
+        limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
+    H, error, q, scale, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
+    n = q.size
+    gain = settings.gain
+
+    scaled = H * scale
+    U, singular, Vt = np.linalg.svd(scaled, full_matrices=True)
+    if singular.size == 0 or singular[0] < 1e-12:
+        raise ServoError("the task does not depend on the chain's joints (H is zero): nothing the chain does changes what the eye sees")
+    m = int(np.count_nonzero(singular > settings.rank_tolerance * singular[0]))
+    C = U[:, :m].T                                         # eq. 6
+    rate = -gain * error
+    if feature_velocity is not None:
+        rate = rate - (1.0 - gain * dt) * feature_velocity
+    task_rate = C @ rate                                  # wanted d e1 / dt
+    Vm = Vt[:m].T
+    primary = scale * (Vm @ (task_rate / singular[:m]))   # D (J1 D)^+ d e1/dt
+    kernel = Vt[m:].T                                      # orthonormal, scaled coordinates
+
+    critical = np.zeros(n, dtype=bool)
+    if settings.method == "REDUNDANCY" and kernel.shape[1]:
+        secondary, critical = redundancy_velocity(q, primary, scale[:, None] * kernel, limits, settings.rho, settings.rho1, dt)
+    elif settings.method == "GRADIENT" and kernel.shape[1]:
+        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (kernel, scale))
+    else:
+        secondary = np.zeros(n)
+
+    velocity = primary + secondary
+    lower, upper = velocity_bounds(q, limits, dt)
+    if np.all(velocity >= lower) and np.all(velocity <= upper):
+        return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool))
+    J1 = C @ H
+    velocity, s, saturated = saturate_in_null_space(J1, task_rate, secondary, scale, lower, upper)
+    return StepResult(velocity, s, m, critical, saturated)

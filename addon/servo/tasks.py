@@ -1,0 +1,157 @@
+"""X-to-Y visual tasks (section 4.1), their stacking (eq. 13) and the combination matrix (eq. 6).
+
+A task says what the eye must see: its ``error`` e = s - s* (one row per constraint)
+and the interaction matrix ``interaction`` L of those rows (k x 6, eq. 3). X-to-Y means
+"see primitive X on image primitive Y": a 3D point on a 2D point or a 2D line, a 3D
+line on a 2D line, a sphere on a circle (centre and apparent size), a 3D circle on an
+ellipse, a polygon on a polygon, a cylinder on two lines. Primitives are given in the
+camera frame (``camera.py``); image primitives in normalized coordinates.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import ServoError, finite_array
+from .features import (
+    circle_feature, cylinder_feature, line_feature, point_feature, points_feature,
+    sphere_feature, wrap_angle,
+)
+
+
+class Task(NamedTuple):
+    """Error e (k,), interaction matrix L (k, 6) and one label per row."""
+
+    error: np.ndarray
+    interaction: np.ndarray
+    labels: tuple
+
+
+def point_to_point(point, desired):
+    """See the 3D ``point`` at the image point ``desired`` (x*, y*)."""
+    desired = finite_array(desired, "desired image point", (2,))
+    f = point_feature(point)
+    return Task(f.value - desired, f.interaction, ("x", "y"))
+
+
+def point_to_line(point, desired_line):
+    """See the 3D ``point`` on the image line ``desired_line`` (rho*, theta*).
+
+    The error is the signed distance x cos(theta*) + y sin(theta*) - rho*.
+    """
+    rho, theta = finite_array(desired_line, "desired image line", (2,))
+    f = point_feature(point)
+    c, s = np.cos(theta), np.sin(theta)
+    distance = c * f.value[0] + s * f.value[1] - rho
+    return Task(np.array([distance]), (c * f.interaction[0] + s * f.interaction[1])[None, :], ("distance",))
+
+
+def line_to_line(point, direction, desired_line):
+    """See the 3D line (``point``, ``direction``) on the image line (rho*, theta*)."""
+    rho_d, theta_d = finite_array(desired_line, "desired image line", (2,))
+    f = line_feature(point, direction, reference_theta=theta_d)
+    error = np.array([f.value[0] - rho_d, wrap_angle(f.value[1] - theta_d)])
+    return Task(error, f.interaction, ("rho", "theta"))
+
+
+SPHERE_SIZES = ("AREA", "RADIUS")
+
+
+def sphere_to_circle(centre, radius, desired_centre, desired_radius, size="AREA"):
+    """See a sphere centred on ``desired_centre`` with apparent radius ``desired_radius``.
+
+    ``size`` ``AREA`` regulates the outline's area (pi r*^2, as eq. 15); ``RADIUS`` its
+    apparent radius sqrt(a / pi), which varies more evenly with distance.
+    """
+    desired_centre = finite_array(desired_centre, "desired centre", (2,))
+    desired_radius = float(finite_array(desired_radius, "desired apparent radius", ()))
+    if desired_radius <= 0.0:
+        raise ServoError(f"the desired apparent radius must be positive, got {desired_radius}")
+    if size == "AREA":
+        f = sphere_feature(centre, radius, "CENTROID_AREA")
+        desired_size, label = np.pi * desired_radius ** 2, "area"
+    elif size == "RADIUS":
+        f = sphere_feature(centre, radius, "CENTROID_RADIUS")
+        desired_size, label = desired_radius, "radius"
+    else:
+        raise ServoError(f"sphere size must be one of {SPHERE_SIZES}, got {size!r}")
+    desired = np.array([desired_centre[0], desired_centre[1], desired_size])
+    return Task(f.value - desired, f.interaction, ("x", "y", label))
+
+
+def sphere_to_point(centre, radius, desired_centre):
+    """See a sphere's outline centred on ``desired_centre`` (the size left free)."""
+    desired_centre = finite_array(desired_centre, "desired centre", (2,))
+    f = sphere_feature(centre, radius, "CENTROID_AREA")
+    return Task(f.value[:2] - desired_centre, f.interaction[:2], ("x", "y"))
+
+
+def circle_to_ellipse(centre, normal, radius, desired_moments):
+    """See a 3D circle as the ellipse (xc*, yc*, n20*, n11*, n02*)."""
+    desired_moments = finite_array(desired_moments, "desired ellipse", (5,))
+    f = circle_feature(centre, normal, radius, "MOMENTS")
+    return Task(f.value - desired_moments, f.interaction, ("x", "y", "n20", "n11", "n02"))
+
+
+def polygon_to_polygon(corners, desired_corners):
+    """See the polygon ``corners`` (N, 3) with its corners at ``desired_corners`` (N, 2).
+
+    Stacked point features (eq. 13): for a painting's four corners, 8 rows of rank 6.
+    """
+    corners = finite_array(corners, "polygon corners", (None, 3))
+    desired_corners = finite_array(desired_corners, "desired corners", (len(corners), 2))
+    if len(corners) < 3:
+        raise ServoError(f"a polygon needs at least 3 corners, got {len(corners)}")
+    if _collinear(corners) or _collinear(desired_corners):
+        raise ServoError("the polygon's corners are collinear, so they do not fix the eye's pose")
+    f = points_feature(corners)
+    labels = tuple(f"{axis}{i}" for i in range(len(corners)) for axis in ("x", "y"))
+    return Task(f.value - desired_corners.ravel(), f.interaction, labels)
+
+
+def cylinder_to_lines(point, direction, radius, desired_lines):
+    """See a cylinder's two limbs on the image lines (rho1*, theta1*, rho2*, theta2*)."""
+    desired_lines = finite_array(desired_lines, "desired limb lines", (4,))
+    f = cylinder_feature(point, direction, radius, (desired_lines[1], desired_lines[3]))
+    error = f.value - desired_lines
+    error[1] = wrap_angle(error[1])
+    error[3] = wrap_angle(error[3])
+    return Task(error, f.interaction, ("rho1", "theta1", "rho2", "theta2"))
+
+
+def _collinear(points):
+    centred = points - points.mean(axis=0)
+    singular = np.linalg.svd(centred, compute_uv=False)
+    return singular[0] < 1e-12 or singular[1] < 1e-9 * singular[0]
+
+
+def stack_tasks(tasks, weights=None):
+    """One task from several (eq. 13): rows stacked, each task's rows scaled by its weight."""
+    tasks = list(tasks)
+    if not tasks:
+        raise ServoError("no task to stack")
+    if weights is None:
+        weights = np.ones(len(tasks))
+    weights = finite_array(weights, "task weights", (len(tasks),))
+    if np.any(weights < 0.0):
+        raise ServoError("task weights must not be negative")
+    return Task(
+        np.concatenate([w * t.error for t, w in zip(tasks, weights)]),
+        np.vstack([w * t.interaction for t, w in zip(tasks, weights)]),
+        tuple(label for t in tasks for label in t.labels),
+    )
+
+
+def combination_matrix(H, tolerance=1e-6):
+    """C of eq. 6 and the rank m of H, so that J1 = C H is an m x n full-rank matrix.
+
+    With W = C H = Sigma_m V_m^T (Ker W = Ker H), C = W H^+ = U_m^T: the left singular
+    vectors of H's m non-zero singular values. When H is full rank, C spans the same
+    rows as the identity (J1^+ e1 = H^+ e).
+    """
+    H = finite_array(H, "task Jacobian H", (None, None))
+    U, singular, _ = np.linalg.svd(H, full_matrices=False)
+    if singular.size == 0 or singular[0] < 1e-12:
+        raise ServoError("the task does not depend on the chain's joints (H is zero)")
+    rank = int(np.count_nonzero(singular > tolerance * singular[0]))
+    return U[:, :rank].T, rank
