@@ -21,6 +21,7 @@ Per-joint ``weights`` (>= 0) give the weighted pseudo-inverse D (H D)^+ with D =
 joint of weight 0 does not move at all.
 """
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -28,7 +29,7 @@ import numpy as np
 
 from .errors import ServoError
 from .limits import JointLimits, gradient_velocity, redundancy_velocity
-from .saturation import saturate_in_null_space, velocity_bounds
+from .saturation import saturate_in_null_space, step_is_within_limits, velocity_bounds
 
 METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
 
@@ -94,13 +95,14 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
         raise ServoError(f"q has {q.size} values but H has {n} columns")
     if limits.size != n:
         raise ServoError(f"the limits are for {limits.size} joints but H has {n} columns")
-    if not (np.isfinite(H).all() and np.isfinite(error).all() and np.isfinite(q).all()):
-        raise ServoError("H, the error or q contains NaN or infinite values")
-    if not (np.isfinite(dt) and dt > 0.0):
+    # One finite sum stands for all finite entries (NaN and inf propagate through it);
+    # H is checked through its singular values in servo_step.
+    if not math.isfinite(error.sum() + q.sum()):
+        raise ServoError("the error or q contains NaN or infinite values")
+    if not (math.isfinite(dt) and dt > 0.0):
         raise ServoError(f"the time step must be a positive number, got {dt}")
-    if weights is None:
-        scale = np.ones(n)
-    else:
+    scale = None
+    if weights is not None:
         weights = np.asarray(weights, dtype=float)
         if weights.shape != (n,) or not np.isfinite(weights).all() or (weights < 0).any():
             raise ServoError(f"joint weights must be {n} non-negative numbers")
@@ -122,32 +124,41 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     n = q.size
     gain = settings.gain
 
-    scaled = H * scale
-    U, singular, Vt = np.linalg.svd(scaled, full_matrices=True)
-    if singular.size == 0 or singular[0] < 1e-12:
+    try:
+        U, singular, Vt = np.linalg.svd(H if scale is None else H * scale, full_matrices=True)
+    except np.linalg.LinAlgError:
+        singular = None
+    if singular is None or not math.isfinite(singular[0]):
+        raise ServoError("H contains NaN or infinite values")
+    if singular[0] < 1e-12:
         raise ServoError("the task does not depend on the chain's joints (H is zero): nothing the chain does changes what the eye sees")
     m = int(np.count_nonzero(singular > settings.rank_tolerance * singular[0]))
     C = U[:, :m].T                                         # eq. 6
     rate = -gain * error
     if feature_velocity is not None:
-        rate = rate - (1.0 - gain * dt) * feature_velocity
-    task_rate = C @ rate                                  # wanted d e1 / dt
-    Vm = Vt[:m].T
-    primary = scale * (Vm @ (task_rate / singular[:m]))   # D (J1 D)^+ d e1/dt
-    kernel = Vt[m:].T                                      # orthonormal, scaled coordinates
+        rate -= (1.0 - gain * dt) * feature_velocity
+    task_rate = C @ rate                                   # wanted d e1 / dt
+    primary = Vt[:m].T @ (task_rate / singular[:m])        # (J1 D)^+ d e1/dt, scaled coordinates
+    kernel = Vt[m:].T                                      # orthonormal basis of Ker, scaled coordinates
+    if scale is not None:
+        primary *= scale
+        kernel = scale[:, None] * kernel
 
-    critical = np.zeros(n, dtype=bool)
-    if settings.method == "REDUNDANCY" and kernel.shape[1]:
-        secondary, critical = redundancy_velocity(q, primary, scale[:, None] * kernel, limits, settings.rho, settings.rho1, dt)
-    elif settings.method == "GRADIENT" and kernel.shape[1]:
-        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (kernel, scale))
-    else:
-        secondary = np.zeros(n)
+    secondary = None
+    critical = None
+    if settings.method == "REDUNDANCY":
+        secondary, critical = redundancy_velocity(q, primary, kernel, limits, settings.rho, settings.rho1, dt)
+    elif settings.method == "GRADIENT" and m < n:
+        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (Vt[m:].T, scale))
+    velocity = primary if secondary is None else primary + secondary
+    if critical is None:
+        critical = np.zeros(n, dtype=bool)
 
-    velocity = primary + secondary
-    lower, upper = velocity_bounds(q, limits, dt)
-    if np.all(velocity >= lower) and np.all(velocity <= upper):
+    if step_is_within_limits(q, velocity, limits, dt):
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool))
+    lower, upper = velocity_bounds(q, limits, dt)
     J1 = C @ H
-    velocity, s, saturated = saturate_in_null_space(J1, task_rate, secondary, scale, lower, upper)
+    velocity, s, saturated = saturate_in_null_space(
+        J1, task_rate, np.zeros(n) if secondary is None else secondary,
+        np.ones(n) if scale is None else scale, lower, upper)
     return StepResult(velocity, s, m, critical, saturated)

@@ -58,75 +58,141 @@ class JointLimits:
     def size(self):
         return self.lower.size
 
+    def inner_bounds(self, relative_margin):
+        """The limits moved inward by relative_margin * (1 + |limit|) (never past each other)."""
+        key = ("inner", relative_margin)
+        cache = self.__dict__.setdefault("_thresholds", {})
+        found = cache.get(key)
+        if found is None:
+            with np.errstate(invalid="ignore"):
+                middle = 0.5 * (self.lower + self.upper)
+                lower = np.where(np.isfinite(self.lower), self.lower + relative_margin * (1 + np.abs(self.lower)), self.lower)
+                upper = np.where(np.isfinite(self.upper), self.upper - relative_margin * (1 + np.abs(self.upper)), self.upper)
+                squeezed = lower > upper
+            lower[squeezed] = upper[squeezed] = middle[squeezed]
+            found = cache[key] = (lower, upper)
+        return found
+
+    @property
+    def min_velocity(self):
+        """-max_velocity, kept: the bounds are built every frame."""
+        found = self.__dict__.get("_min_velocity")
+        if found is None:
+            found = self.__dict__["_min_velocity"] = -self.max_velocity
+        return found
+
+    @property
+    def cost_span(self):
+        """Delta q of eq. 8 per axis (1 where the range is empty or infinite, whose cost is 0)."""
+        found = self.__dict__.get("_cost_span")
+        if found is None:
+            span = self.upper - self.lower
+            found = self.__dict__["_cost_span"] = np.where(np.isfinite(span) & (span > 0), span, 1.0)
+        return found
+
     def thresholds(self, rho):
-        """Activation thresholds (eq. 7): rho of the range inside each limit (infinite for unlimited axes)."""
-        span = self.upper - self.lower
-        finite = np.isfinite(span)
-        margin = np.where(finite, rho * np.where(finite, span, 0.0), 0.0)
-        low = np.where(finite, self.lower + margin, -np.inf)
-        high = np.where(finite, self.upper - margin, np.inf)
-        return low, high
+        """Activation thresholds (eq. 7): rho of the range inside each limit (infinite for unlimited axes).
+
+        Cached per rho: the law asks for the same thresholds every frame.
+        """
+        cache = self.__dict__.setdefault("_thresholds", {})
+        found = cache.get(rho)
+        if found is None:
+            span = self.upper - self.lower
+            finite = np.isfinite(span)
+            margin = rho * np.where(finite, span, 0.0)
+            found = (np.where(finite, self.lower + margin, -np.inf), np.where(finite, self.upper - margin, np.inf))
+            cache[rho] = found
+        return found
 
 
 def joint_limit_cost(q, limits, rho, alpha):
     """h_s of eq. 8 and its gradient with respect to q."""
     low, high = limits.thresholds(rho)
-    span = limits.upper - limits.lower
-    excess = np.where(q > high, q - high, np.where(q < low, q - low, 0.0))
-    safe_span = np.where(np.isfinite(span) & (span > 0), span, 1.0)
-    cost = alpha * np.sum(excess * excess / safe_span)
-    return cost, 2.0 * alpha * excess / safe_span
+    excess = np.maximum(q - high, 0.0) + np.minimum(q - low, 0.0)   # s_i of eq. 8
+    per_span = excess / limits.cost_span
+    return alpha * float(excess @ per_span), 2.0 * alpha * per_span
 
 
 def gradient_velocity(q, limits, rho, alpha, gain, kernel):
     """Secondary-task velocity -gain P dh_s/dq, with P the projector onto Ker J1 (eq. 1-2, 7-8).
 
     ``kernel`` is (E, D): E an orthonormal basis of the null space in scaled coordinates
-    and D the per-joint scale (q = D y), so zero-weight joints never move.
+    and D the per-joint scale (q = D y, None for no scaling), so zero-weight joints never
+    move. Returns None when no axis is past a threshold.
     """
     basis, scale = kernel
     _, gradient = joint_limit_cost(q, limits, rho, alpha)
-    if not gradient.any() or basis.shape[1] == 0:
-        return np.zeros_like(q)
+    if basis.shape[1] == 0 or not gradient.any():
+        return None
+    if scale is None:
+        return -gain * (basis @ (basis.T @ gradient))
     return -gain * scale * (basis @ (basis.T @ (scale * gradient)))
 
 
 def braking_weight(position, low_start, low_stop, high_start, high_stop):
-    """gamma of eq. 12: 0 at the activation threshold, rising smoothly to 1 at the stop threshold."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_high = (position - high_start) / (high_stop - high_start)
-        t_low = (low_start - position) / (low_start - low_stop)
-    t = np.clip(np.nan_to_num(np.maximum(t_high, t_low), nan=1.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    """gamma of eq. 12 for one axis: 0 at the activation threshold, rising smoothly to 1 at the stop threshold."""
+    if position > high_start:
+        band, depth = high_stop - high_start, position - high_start
+    else:
+        band, depth = low_start - low_stop, low_start - position
+    if band <= 0.0:
+        return 1.0
+    t = min(max(depth / band, 0.0), 1.0)
     return t * t * (3.0 - 2.0 * t)
 
 
+def _minimum_norm_solution(rows, targets):
+    """a* = F^+ s (eq. 11) for F given as a list of rows, with closed forms for the one- and
+    two-axis cases met nearly every frame."""
+    if len(rows) == 1:
+        f0 = rows[0]
+        norm2 = float(f0 @ f0)
+        return f0 * (targets[0] / norm2) if norm2 > 1e-20 else f0 * 0.0
+    if len(rows) == 2 and rows[0].size >= 2:
+        f0, f1 = rows
+        g00, g01, g11 = float(f0 @ f0), float(f0 @ f1), float(f1 @ f1)
+        det = g00 * g11 - g01 * g01
+        if det > 1e-10 * g00 * g11:
+            y0 = (g11 * targets[0] - g01 * targets[1]) / det
+            y1 = (g00 * targets[1] - g01 * targets[0]) / det
+            return y0 * f0 + y1 * f1
+    return np.linalg.lstsq(np.array(rows), np.array(targets), rcond=1e-10)[0]
+
+
 def redundancy_velocity(q, primary, kernel_basis, limits, rho, rho1, dt, max_rounds=None):
-    """Null-space velocity of eq. 9-12 and the mask of axes it had to brake.
+    """Null-space velocity of eq. 9-12 (or None when no axis is critical) and the critical-axes mask.
 
     ``primary`` is the main-task velocity (-lambda J1^+ e1); ``kernel_basis`` E (n x n_a)
     spans Ker J1. The returned velocity E b satisfies, for each critical axis k,
-    (E b)_k = -gamma_k primary_k in the least-squares sense (a* = F^+ s).
+    (E b)_k = -gamma_k primary_k in the least-squares sense (a* = F^+ s). An axis is
+    critical when, at the predicted q + q' dt, it is past its activation threshold and
+    moving toward its limit; gamma_k is taken at that predicted position.
     """
-    n = q.size
-    critical = np.zeros(n, dtype=bool)
-    gamma = np.zeros(n)
-    correction = np.zeros(n)
-    if kernel_basis.shape[1] == 0:
-        return correction, critical
     low_start, high_start = limits.thresholds(rho)
+    # Past a threshold at q + q' dt and moving toward that limit <=> the step q' dt
+    # exceeds max(threshold - q, 0) (upward) or is below min(threshold - q, 0) (downward).
+    room_up = np.maximum(high_start - q, 0.0)
+    room_down = np.minimum(low_start - q, 0.0)
+    step = primary * dt
+    critical = (step > room_up) | (step < room_down)
+    if kernel_basis.shape[1] == 0 or not critical.any():
+        return None, critical
     low_stop, high_stop = limits.thresholds(rho1)
-    velocity = primary
-    for _ in range(max_rounds or n):
-        predicted = q + velocity * dt
-        toward = ((predicted > high_start) & (velocity > 0.0)) | ((predicted < low_start) & (velocity < 0.0))
-        new = toward & ~critical
-        if not new.any():
+    rows, targets = [], []
+    new = critical.nonzero()[0].tolist()
+    correction = None
+    for _ in range(max_rounds or q.size):
+        for k in new:
+            gamma = braking_weight(q[k] + step[k], low_start[k], low_stop[k], high_start[k], high_stop[k])
+            rows.append(kernel_basis[k])
+            targets.append(-gamma * primary[k])          # eq. 12: (E a)_k = -gamma_k q'1_k
+        correction = kernel_basis @ _minimum_norm_solution(rows, targets)
+        step = (primary + correction) * dt
+        toward = (step > room_up) | (step < room_down)
+        toward &= ~critical
+        if not toward.any():
             break
-        gamma[new] = braking_weight(predicted[new], low_start[new], low_stop[new], high_start[new], high_stop[new])
-        critical |= new
-        F = kernel_basis[critical]
-        target = -gamma[critical] * primary[critical]
-        coefficients = np.linalg.lstsq(F, target, rcond=1e-10)[0]
-        correction = kernel_basis @ coefficients
-        velocity = primary + correction
+        new = toward.nonzero()[0].tolist()
+        critical |= toward
     return correction, critical

@@ -11,27 +11,31 @@ reported. A last clip guards the bound even when the task cannot move at all.
 
 import numpy as np
 
-#: Relative margin kept from each bound, so q + q' dt never crosses it by rounding.
+#: Relative margin kept inside each bound, so q + q' dt never crosses it by rounding.
 BOUND_MARGIN = 1e-12
 
 
 def velocity_bounds(q, limits, dt):
     """The box of joint velocities that keeps q + q' dt inside the limits for this step."""
-    margin = BOUND_MARGIN * (1.0 + np.abs(q))
-    with np.errstate(invalid="ignore"):
-        lower = np.maximum(-limits.max_velocity, (limits.lower - q + margin) / dt)
-        upper = np.minimum(limits.max_velocity, (limits.upper - q - margin) / dt)
-    # A joint already outside its range may only come back (as fast as it is allowed).
-    above = lower > upper
-    if above.any():
-        outside_high = above & (q > limits.upper)
-        lower[outside_high] = upper[outside_high] = -limits.max_velocity[outside_high]
-        outside_low = above & ~outside_high
-        lower[outside_low] = upper[outside_low] = np.minimum(limits.max_velocity[outside_low], (limits.lower[outside_low] - q[outside_low]) / dt)
-        lower[above] = np.minimum(lower[above], upper[above])
-    lower = np.where(np.isnan(lower), 0.0, lower)
-    upper = np.where(np.isnan(upper), 0.0, upper)
+    inner_lower, inner_upper = limits.inner_bounds(BOUND_MARGIN)
+    rate = 1.0 / dt
+    lower = np.maximum(limits.min_velocity, (inner_lower - q) * rate)
+    upper = np.minimum(limits.max_velocity, (inner_upper - q) * rate)
+    inverted = lower > upper
+    if inverted.any():
+        # On a zero-width range, or outside the range: head for the range, as fast as allowed.
+        back = (np.minimum(np.maximum(q, limits.lower), limits.upper) - q) / dt
+        back = np.minimum(np.maximum(back, -limits.max_velocity), limits.max_velocity)
+        lower[inverted] = upper[inverted] = back[inverted]
     return lower, upper
+
+
+def step_is_within_limits(q, velocity, limits, dt):
+    """True when q + q' dt stays inside the (margin-shrunk) limits and q' within its speed limits."""
+    inner_lower, inner_upper = limits.inner_bounds(BOUND_MARGIN)
+    predicted = q + velocity * dt
+    return bool(((predicted - inner_lower) * (inner_upper - predicted) >= 0.0).all()
+                and (np.abs(velocity) <= limits.max_velocity).all())
 
 
 def _largest_scale(a, b, lower, upper):

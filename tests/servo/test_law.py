@@ -134,6 +134,8 @@ def test_weights_choose_which_joints_move():
     (lambda: servo_step(np.ones((2, 5)), np.ones(2), np.zeros(4), DT), "columns"),
     (lambda: servo_step(np.ones((2, 0)), np.ones(2), np.zeros(0), DT), "no degree of freedom"),
     (lambda: servo_step(np.full((2, 5), np.nan), np.ones(2), np.zeros(5), DT), "NaN"),
+    (lambda: servo_step(np.full((2, 5), np.inf), np.ones(2), np.zeros(5), DT), "NaN"),
+    (lambda: servo_step(np.ones((2, 5)), np.ones(2), [0, 0, np.nan, 0, 0], DT), "NaN"),
     (lambda: servo_step(np.ones((2, 5)), [np.inf, 0], np.zeros(5), DT), "NaN"),
     (lambda: servo_step(np.ones((2, 5)), np.ones(2), np.zeros(5), 0.0), "time step"),
     (lambda: servo_step(np.ones((2, 5)), np.ones(2), np.zeros(5), DT, weights=np.zeros(5)), "weight 0"),

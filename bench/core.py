@@ -1,0 +1,59 @@
+"""Benchmark of one step of the servo core (not a test): prints one line per case.
+
+    core n=12 m=8 method=REDUNDANCY us_per_step=37.2
+
+A step is what the frame-change handler runs once a frame after the rig layer has read
+the scene: H = L J from the features' interaction matrices and the chain Jacobian, then
+``servo_step`` (rank, combination matrix, main task, joint-limit avoidance, final bound
+check). Joints start inside their critical zones a third of the time, so the avoidance
+code is exercised. Run: .venv/bin/python bench/core.py
+"""
+
+import os
+import sys
+import timeit
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from addon.servo import JointLimits, ServoSettings, servo_step  # noqa: E402
+
+CASES = [(5, 2), (9, 8), (12, 8), (30, 16), (60, 64)]
+METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
+DT = 1 / 30
+
+
+def make_case(n, m, rng):
+    L = rng.normal(size=(m, 6))
+    J = rng.normal(size=(6, n))
+    error = rng.normal(size=m) * 0.05
+    limits = JointLimits.make(-np.ones(n), np.ones(n), np.full(n, 20.0))
+    q = rng.uniform(-0.95, 0.95, n)
+    return L, J, error, q, limits
+
+
+def time_case(n, m, method, repeats=2000):
+    rng = np.random.default_rng(n * 100 + m)
+    cases = [make_case(n, m, rng) for _ in range(16)]
+    settings = ServoSettings(gain=3.0, method=method)
+    index = [0]
+
+    def step():
+        L, J, error, q, limits = cases[index[0] & 15]
+        index[0] += 1
+        servo_step(L @ J, error, q, DT, limits, settings)
+
+    step()
+    best = min(timeit.repeat(step, number=repeats, repeat=5)) / repeats
+    return best * 1e6
+
+
+def main():
+    for n, m in CASES:
+        for method in METHODS:
+            print(f"core n={n} m={m} method={method} us_per_step={time_case(n, m, method):.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
