@@ -31,10 +31,16 @@ def camera_jacobian(axes, pivots, prismatic, camera_rotation, camera_origin):
     prismatic = np.asarray(prismatic, dtype=bool).reshape(n)
     rotation = finite_array(camera_rotation, "camera rotation", (3, 3))
     origin = finite_array(camera_origin, "camera origin", (3,))
-    linear = np.cross(axes, origin - pivots)
+    lever = origin - pivots
+    # a x lever, written out: np.cross costs more than the rest of this function
+    linear = np.empty_like(axes)
+    linear[:, 0] = axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1]
+    linear[:, 1] = axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2]
+    linear[:, 2] = axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0]
     angular = axes.copy()
-    linear[prismatic] = axes[prismatic]
-    angular[prismatic] = 0.0
+    if prismatic.any():
+        linear[prismatic] = axes[prismatic]
+        angular[prismatic] = 0.0
     J = np.empty((6, n))
     J[:3] = rotation.T @ linear.T
     J[3:] = rotation.T @ angular.T

@@ -82,17 +82,24 @@ class Chain:
 
     def forward(self, q):
         """(axes (n,3), pivots (n,3), camera rotation (3,3), camera origin (3,)) in world space."""
+        if not hasattr(self, "_stacked"):
+            self._stacked = (np.array([Ro for Ro, _ in self.offsets]), np.array([po for _, po in self.offsets]))
+        rotations, translations = self._stacked
+        c, s = np.cos(q), np.sin(q)
+        turns = np.zeros((self.n, 3, 3))
+        turns[:, 0, 0], turns[:, 0, 1], turns[:, 1, 0], turns[:, 1, 1], turns[:, 2, 2] = c, -s, s, c, 1.0
+        turns[self.prismatic] = np.eye(3)
+        links = rotations @ turns                  # offset rotation, then the joint's own turn
+        local_axes = rotations[:, :, 2]            # the turn leaves the joint's z axis in place
         R, p = np.eye(3), np.zeros(3)
         axes, pivots = np.empty((self.n, 3)), np.empty((self.n, 3))
-        for i, ((Ro, po), qi) in enumerate(zip(self.offsets, q)):
-            p = p + R @ po
-            R = R @ Ro
-            axes[i], pivots[i] = R[:, 2], p
+        for i in range(self.n):
+            p = p + R @ translations[i]
+            axes[i] = axis = R @ local_axes[i]
+            pivots[i] = p
             if self.prismatic[i]:
-                p = p + R[:, 2] * qi
-            else:
-                c, s = np.cos(qi), np.sin(qi)
-                R = R @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+                p = p + axis * q[i]
+            R = R @ links[i]
         Ro, po = self.camera_offset
         return axes, pivots, R @ Ro, p + R @ po
 

@@ -1,0 +1,12 @@
+"""Blender-side tests: need ``bpy`` (the PyPI wheel, or a real Blender running pytest)."""
+
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="these tests run inside Blender or with the bpy wheel")
+
+
+@pytest.fixture
+def empty_scene():
+    """A fresh, empty factory scene."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    return bpy.context.scene

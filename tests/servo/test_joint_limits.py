@@ -1,0 +1,126 @@
+"""Joint limits: the 10,000-trial campaign (no crossing ever; reachable targets converge),
+and the behaviour of each avoidance scheme (eq. 7-12) and of the final guarantee."""
+
+import os
+
+import numpy as np
+import pytest
+
+from addon.servo import JointLimits, ServoSettings, joint_limit_cost, servo_step
+from addon.servo.limits import braking_weight, redundancy_velocity
+from campaign import run_campaign, summarize
+
+TRIALS = int(os.environ.get("EYE_SERVO_TRIALS", "10000"))
+REPORT = os.path.join(os.path.dirname(__file__), "..", "..", "out", "servo", "joint_limits.txt")
+DT = 1 / 30
+
+
+def test_campaign_never_crosses_a_limit_and_reachable_targets_converge():
+    trials = run_campaign(TRIALS)
+    lines = summarize(trials)
+    os.makedirs(os.path.dirname(REPORT), exist_ok=True)
+    with open(REPORT, "w") as report:
+        report.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    assert len(trials) == TRIALS
+    assert sum(t.crossings for t in trials) == 0
+    assert sum(t.speed_violations for t in trials) == 0
+    for method in ("NONE", "GRADIENT", "REDUNDANCY"):
+        reachable = [t for t in trials if t.method == method and t.kind == "reachable"]
+        assert len(reachable) > TRIALS // 20
+        share = sum(t.converged for t in reachable) / len(reachable)
+        assert share >= 0.95, (method, share, lines)
+
+
+def test_braking_weight_is_smooth_between_the_two_thresholds():
+    # upper side: activation at 0.8, stop at 0.9
+    values = [braking_weight(x, -0.8, -0.9, 0.8, 0.9) for x in np.linspace(0.8, 0.9, 11)]
+    assert values[0] == 0.0 and values[-1] == 1.0
+    assert all(b >= a for a, b in zip(values, values[1:]))
+    assert braking_weight(0.95, -0.8, -0.9, 0.8, 0.9) == 1.0
+    assert braking_weight(-0.85, -0.8, -0.9, 0.8, 0.9) == pytest.approx(0.5)
+    # the derivative vanishes at both ends (smoothstep): no jerk entering or leaving the band
+    h = 1e-6
+    assert braking_weight(0.8 + h, -0.8, -0.9, 0.8, 0.9) < 1e-9
+    assert 1 - braking_weight(0.9 - h, -0.8, -0.9, 0.8, 0.9) < 1e-9
+
+
+def test_cost_of_eq_8_and_its_gradient():
+    limits = JointLimits.make([-1.0, -2.0, 0.0], [1.0, 2.0, 1.0])
+    rho, alpha = 0.1, 2.0
+    q = np.array([0.9, 0.0, 0.05])        # first in its upper zone (threshold 0.8), last in its lower zone (0.1)
+    cost, gradient = joint_limit_cost(q, limits, rho, alpha)
+    assert cost == pytest.approx(alpha * (0.1 ** 2 / 2.0 + 0.05 ** 2 / 1.0))
+    numeric = [(joint_limit_cost(q + h, limits, rho, alpha)[0] - joint_limit_cost(q - h, limits, rho, alpha)[0]) / 2e-7
+               for h in np.eye(3) * 1e-7]
+    np.testing.assert_allclose(gradient, numeric, atol=1e-6)
+    assert joint_limit_cost(np.zeros(3) + [0, 0, 0.5], limits, rho, alpha)[0] == 0.0
+
+
+def redundant_problem():
+    """A 2-row task on 6 joints; joint 0 is the one the plain law would drive into its limit."""
+    rng = np.random.default_rng(3)
+    H = rng.normal(size=(2, 6))
+    H[:, 0] *= 4.0                     # joint 0 does most of the task
+    # e = -c H[:, 0]: the plain law's velocity of joint 0 is c lambda (H^+ H)_00 > 0
+    return H, -0.1 * H[:, 0]
+
+
+def test_redundancy_stops_the_critical_axis_and_keeps_the_task():
+    H, error = redundant_problem()
+    limits = JointLimits.make(-np.ones(6), np.ones(6))
+    q = np.zeros(6)
+    q[0] = 0.85                        # in the band between rho (0.8) and rho1 (0.94)
+    plain = servo_step(H, error, q, DT, limits, ServoSettings(method="NONE"))
+    assert plain.velocity[0] > 0.0     # the plain law pushes joint 0 toward its upper limit
+    result = servo_step(H, error, q, DT, limits, ServoSettings(method="REDUNDANCY", rho=0.1, rho1=0.03))
+    assert result.critical[0]
+    gamma = braking_weight(q[0] + plain.velocity[0] * DT, -0.8, -0.94, 0.8, 0.94)
+    assert result.velocity[0] == pytest.approx((1 - gamma) * plain.velocity[0], rel=1e-9)
+    np.testing.assert_allclose(H @ result.velocity, H @ plain.velocity, atol=1e-12)
+
+
+def test_zone_is_tested_at_the_predicted_position_so_a_big_step_cannot_jump_the_band():
+    H, error = redundant_problem()
+    limits = JointLimits.make(-np.ones(6), np.ones(6))
+    settings = ServoSettings(method="REDUNDANCY", rho=0.1, rho1=0.05)
+    q = np.zeros(6)
+    q[0] = 0.79                        # just outside the band [0.8, 0.9]
+    big_dt = 0.5                       # a step that would carry joint 0 across the whole band
+    primary = servo_step(H, error, q, big_dt, limits, ServoSettings(method="NONE")).velocity
+    assert q[0] + primary[0] * big_dt > 0.9
+    assert np.all(np.abs(q[1:] + primary[1:] * big_dt) < 0.8)     # and no other joint near a zone
+    # tested at the current q, joint 0 is not critical; at the predicted q it is, and stops
+    result = servo_step(H, error, q, big_dt, limits, settings)
+    assert result.critical[0]
+    assert abs(result.velocity[0]) < 1e-9
+    assert result.task_scale == 1.0
+
+
+def test_when_the_box_forbids_the_task_the_step_is_scaled_and_reported():
+    H = np.array([[1.0, 1.0, 0.0]])
+    limits = JointLimits.make([-1, -1, -1], [1, 1, 1], [1.0, 1.0, 1.0])
+    result = servo_step(H, np.array([-10.0]), np.zeros(3), DT, limits, ServoSettings(gain=3.0, method="NONE"))
+    assert np.all(np.abs(result.velocity) <= 1.0 + 1e-12)
+    assert result.task_scale == pytest.approx(2.0 / 30.0)     # 2 (both joints at 1/s) of the 30 wanted
+    at_limit = servo_step(H, np.array([-10.0]), np.array([1.0, 1.0, 0.0]), DT, limits, ServoSettings(method="NONE"))
+    assert at_limit.task_scale == pytest.approx(0.0, abs=1e-9)
+    assert np.all(at_limit.velocity <= 0.0)
+
+
+def test_a_joint_outside_its_range_is_brought_back_without_overshoot():
+    H = np.array([[0.0, 1.0]])
+    limits = JointLimits.make([-1, -1], [1, 1], [2.0, 2.0])
+    q = np.array([1.5, 0.0])
+    result = servo_step(H, np.array([0.1]), q, DT, limits)
+    assert -2.0 <= result.velocity[0] < 0.0
+
+
+def test_speed_limits_allow_a_fast_eye_and_a_slow_spine():
+    rng = np.random.default_rng(4)
+    H = rng.normal(size=(2, 9))
+    speeds = np.array([0.5] * 4 + [2.0] * 3 + [20.0] * 2)
+    limits = JointLimits.make(-np.ones(9), np.ones(9), speeds)
+    result = servo_step(H, np.array([1.0, -0.5]), np.zeros(9), DT, limits)
+    assert np.all(np.abs(result.velocity) <= speeds * (1 + 1e-12))
+    np.testing.assert_allclose(H @ result.velocity, result.task_scale * -3.0 * np.array([1.0, -0.5]), rtol=1e-6, atol=1e-9)
