@@ -1,0 +1,103 @@
+"""Per-rig settings, stored on the armature object as ``Object.eye_servo`` (the scripting contract).
+
+``EyeServoRig`` holds the eye camera, the chain's root and eye bones, the law's
+parameters and the targets; ``EyeServoTarget`` one thing the eye must see and where.
+Desired positions are camera-view fractions as ``world_to_camera_view`` gives them:
+(0.5, 0.5) is the image centre, (0, 0) its bottom-left corner.
+"""
+
+import bpy
+from bpy.props import (
+    BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+    IntProperty, PointerProperty, StringProperty,
+)
+
+TARGET_KINDS = [
+    ("POINT", "Point", "See the object's origin at the desired position"),
+    ("SPHERE", "Sphere", "See the object's bounding sphere centred at the desired position with the desired apparent size"),
+    ("SPHERE_CENTRE", "Sphere Centre", "See the object's bounding sphere centred at the desired position, any size"),
+    ("POLYGON", "Polygon", "See the mesh's corners (e.g. a painting's four) at the desired corners"),
+]
+
+LIMIT_METHODS = [
+    ("NONE", "None", "Only the hard limits: no joint ever crosses its limit, but joints may run into them"),
+    ("GRADIENT", "Gradient", "Push joints out of the zone near their limits with a cost gradient (paper eq. 7-8)"),
+    ("REDUNDANCY", "Redundancy", "Brake joints that move toward a limit, using the chain's spare freedom (paper eq. 9-12)"),
+]
+
+
+def _camera_poll(self, obj):
+    return obj.type == "CAMERA"
+
+
+class EyeServoTarget(bpy.types.PropertyGroup):
+    """One visual target: what to see (an object, as a feature) and where (desired image position)."""
+
+    kind: EnumProperty(name="Kind", items=TARGET_KINDS, default="POINT",
+                       description="Which image feature of the object the eye servoes on")
+    object: PointerProperty(name="Object", type=bpy.types.Object,
+                            description="The scene object this target follows, read every frame")
+    desired: FloatVectorProperty(name="Desired", size=2, default=(0.5, 0.5), soft_min=0.0, soft_max=1.0,
+                                 description="Where the eye must see the target, as fractions of the camera view: (0.5, 0.5) is the centre, (0, 0) the bottom-left corner")
+    desired_radius: FloatProperty(name="Desired Size", default=0.1, min=0.001, soft_max=0.5,
+                                  description="Sphere: apparent radius to see, as a fraction of the image width")
+    radius: FloatProperty(name="Radius", default=0.0, min=0.0, unit="LENGTH",
+                          description="Sphere: radius of the object's sphere in metres (0: its bounding sphere)")
+    desired_corners: FloatVectorProperty(name="Desired Corners", size=8,
+                                         default=(0.35, 0.35, 0.65, 0.35, 0.65, 0.65, 0.35, 0.65),
+                                         description="Polygon: desired positions (view fractions) of the first four corners, in the mesh's vertex order")
+    weight: FloatProperty(name="Weight", default=1.0, min=0.0, soft_max=10.0,
+                          description="How much this target counts against the others")
+    enabled: BoolProperty(name="Enabled", default=True, description="Servo on this target")
+
+
+class EyeServoRig(bpy.types.PropertyGroup):
+    """The Eye Servo settings of one armature."""
+
+    camera: PointerProperty(name="Eye Camera", type=bpy.types.Object, poll=_camera_poll,
+                            description="The camera parented to the eye bone: what the character sees")
+    root_bone: StringProperty(name="Root Bone", description="First bone of the servoed chain (e.g. the abdomen)")
+    eye_bone: StringProperty(name="Eye Bone", description="Bone that carries the eye camera; last bone of the chain")
+    gain: FloatProperty(name="Gain", default=3.0, min=0.01, soft_max=20.0, unit="NONE",
+                        description="How fast the image error decreases (lambda, per second): the error shrinks as exp(-gain * t)")
+    limit_method: EnumProperty(name="Joint Limits", items=LIMIT_METHODS, default="REDUNDANCY",
+                               description="How joints are kept away from the limits of their Limit Rotation constraints")
+    rho: FloatProperty(name="Zone", default=0.1, min=0.01, max=0.45, subtype="FACTOR",
+                       description="Width of the zone near each limit where avoidance starts, as a fraction of the joint's range")
+    rho1: FloatProperty(name="Stop Zone", default=0.03, min=0.0, max=0.44, subtype="FACTOR",
+                        description="Redundancy: width of the zone where a joint moving toward its limit stops, as a fraction of its range")
+    feedforward: BoolProperty(name="Feed-forward", default=True,
+                              description="Anticipate the target's own motion, so a moving target is tracked without lag")
+    use_root_translation: BoolProperty(name="Walk", default=False,
+                                       description="Let the root bone translate (locomotion) as well as the chain rotate")
+    body_weight: FloatProperty(name="Body Weight", default=0.3, min=0.001, soft_max=10.0,
+                               description="How readily the root bone turns, against the eye (the weights vary geometrically along the chain)")
+    eye_weight: FloatProperty(name="Eye Weight", default=3.0, min=0.001, soft_max=10.0,
+                              description="How readily the eye bone turns, against the root")
+    body_speed: FloatProperty(name="Body Speed", default=2.0, min=0.01, soft_max=20.0, unit="ROTATION",
+                              description="Fastest turn of the root bone (per second); the speed limit varies linearly up the chain")
+    eye_speed: FloatProperty(name="Eye Speed", default=12.0, min=0.01, soft_max=50.0, unit="ROTATION",
+                             description="Fastest turn of the eye bone (per second): eye saccades are fast")
+    walk_speed: FloatProperty(name="Walk Speed", default=1.4, min=0.01, soft_max=5.0, unit="VELOCITY",
+                              description="Fastest root translation (metres per second) when Walk is on")
+    live: BoolProperty(name="Live", default=False,
+                       description="Servo this rig while the timeline plays (frame-change handler)")
+    record: BoolProperty(name="Record", default=False,
+                         description="While live, key the chain every frame")
+    targets: CollectionProperty(type=EyeServoTarget)
+    active_target: IntProperty(name="Active Target", default=0, min=0)
+    status: StringProperty(name="Status", description="The last problem found, in plain words (empty when all is well)")
+    error_norm: FloatProperty(name="Image Error", default=0.0,
+                              description="Norm of the image error at the last servo step (normalized image units)")
+    last_frame: IntProperty(name="Last Frame", default=-1, description="Frame of the last live servo step (internal)")
+
+
+CLASSES = (EyeServoTarget, EyeServoRig)
+
+
+def register():
+    bpy.types.Object.eye_servo = PointerProperty(type=EyeServoRig)
+
+
+def unregister():
+    del bpy.types.Object.eye_servo

@@ -1,0 +1,212 @@
+"""The chain model: which pose-bone channels the servo drives, and their limits.
+
+The chain is the contiguous parent chain from a root bone down to the eye bone (the bone
+the eye camera is parented to). Its joint coordinates q are, per bone, the rotation as
+Euler angles in the order of the bone's Limit Rotation constraint (so the constraint's
+limits are a box in q), or the bone's own Euler order, or XYZ; a bone's degrees of
+freedom are the axes that are not locked (``lock_rotation``) and not pinned by a
+zero-width limit. The root may add its translation axes (locomotion, ``lock_location``
+respected).
+
+Limits come from the bone's Limit Rotation (per axis use/min/max, local space) or, where
+it has none, from its IK limits (``use_ik_limit_*``, ``ik_min_*``, ``ik_max_*``); Limit
+Location on the root bounds its translations.
+"""
+
+from dataclasses import dataclass, field
+from typing import List
+
+import numpy as np
+
+from .errors import RigError
+
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+AXES = "xyz"
+#: Constraints that only limit a bone: the servo keeps the channels inside them itself.
+LIMIT_CONSTRAINTS = {"LIMIT_ROTATION", "LIMIT_LOCATION", "LIMIT_SCALE"}
+
+
+@dataclass(frozen=True)
+class Dof:
+    """One joint coordinate: an Euler angle (``ROTATION``) or a translation (``LOCATION``)."""
+
+    bone: int          # index in Chain.bones
+    kind: str          # 'ROTATION' or 'LOCATION'
+    axis: int          # 0, 1, 2: x, y, z (of the bone's q order for rotations)
+
+    def label(self, chain):
+        return f"{chain.bones[self.bone]}.{'rot' if self.kind == 'ROTATION' else 'loc'}_{AXES[self.axis]}"
+
+
+@dataclass
+class Chain:
+    """The servoed bones of one armature and the joint space q built on them."""
+
+    armature: object
+    camera: object
+    bones: List[str]                       # root first, eye last
+    orders: List[str]                      # Euler order of q for each bone
+    dofs: List[Dof]
+    lower: np.ndarray
+    upper: np.ndarray
+    max_velocity: np.ndarray
+    weights: np.ndarray
+    rotation_modes: List[str] = field(default_factory=list)
+
+    @property
+    def size(self):
+        return len(self.dofs)
+
+    def labels(self):
+        return [d.label(self) for d in self.dofs]
+
+
+def _limit_rotation(pose_bone):
+    found = [c for c in pose_bone.constraints if c.type == "LIMIT_ROTATION" and c.enabled and c.influence > 0.0]
+    return found[0] if found else None
+
+
+def _limit_location(pose_bone):
+    found = [c for c in pose_bone.constraints if c.type == "LIMIT_LOCATION" and c.enabled and c.influence > 0.0]
+    return found[0] if found else None
+
+
+def q_order(pose_bone):
+    """The Euler order in which this bone's q is expressed."""
+    constraint = _limit_rotation(pose_bone)
+    if constraint is not None and getattr(constraint, "euler_order", "AUTO") in EULER_ORDERS:
+        return constraint.euler_order
+    if pose_bone.rotation_mode in EULER_ORDERS:
+        return pose_bone.rotation_mode
+    return "XYZ"
+
+
+def bone_chain(armature, root_bone, eye_bone):
+    """Bone names from ``root_bone`` down to ``eye_bone`` (checked contiguous)."""
+    bones = armature.data.bones
+    if eye_bone not in bones:
+        raise RigError(f"the armature '{armature.name}' has no bone named '{eye_bone}' (the eye bone)")
+    if root_bone not in bones:
+        raise RigError(f"the armature '{armature.name}' has no bone named '{root_bone}' (the root bone)")
+    names = []
+    bone = bones[eye_bone]
+    while bone is not None:
+        names.append(bone.name)
+        if bone.name == root_bone:
+            return names[::-1]
+        bone = bone.parent
+    raise RigError(f"the root bone '{root_bone}' is not an ancestor of the eye bone '{eye_bone}'")
+
+
+def rotation_limits(pose_bone, order):
+    """(lower, upper, pinned) per q axis of a bone, from Limit Rotation or IK limits."""
+    lower = np.full(3, -np.inf)
+    upper = np.full(3, np.inf)
+    pinned = np.array([bool(pose_bone.lock_rotation[i]) for i in range(3)])
+    constraint = _limit_rotation(pose_bone)
+    if constraint is not None:
+        if constraint.owner_space != "LOCAL":
+            raise RigError(f"the Limit Rotation of bone '{pose_bone.name}' must use Local Space (it uses {constraint.owner_space.title()})")
+        for i, axis in enumerate(AXES):
+            if getattr(constraint, f"use_limit_{axis}"):
+                low, high = getattr(constraint, f"min_{axis}"), getattr(constraint, f"max_{axis}")
+                if low > high:
+                    raise RigError(f"the Limit Rotation of bone '{pose_bone.name}' has min {np.degrees(low):.1f} deg above max {np.degrees(high):.1f} deg on {axis.upper()}")
+                lower[i], upper[i] = low, high
+    else:
+        for i, axis in enumerate(AXES):
+            if getattr(pose_bone, f"lock_ik_{axis}"):
+                pinned[i] = True
+            elif getattr(pose_bone, f"use_ik_limit_{axis}"):
+                low, high = getattr(pose_bone, f"ik_min_{axis}"), getattr(pose_bone, f"ik_max_{axis}")
+                if low > high:
+                    raise RigError(f"the IK limits of bone '{pose_bone.name}' have min above max on {axis.upper()}")
+                lower[i], upper[i] = low, high
+    pinned |= upper - lower <= 1e-9
+    return lower, upper, pinned
+
+
+def location_limits(pose_bone):
+    lower = np.full(3, -np.inf)
+    upper = np.full(3, np.inf)
+    constraint = _limit_location(pose_bone)
+    if constraint is not None:
+        for i, axis in enumerate(AXES):
+            if getattr(constraint, f"use_min_{axis}"):
+                lower[i] = getattr(constraint, f"min_{axis}")
+            if getattr(constraint, f"use_max_{axis}"):
+                upper[i] = getattr(constraint, f"max_{axis}")
+            if lower[i] > upper[i]:
+                raise RigError(f"the Limit Location of bone '{pose_bone.name}' has min above max on {axis.upper()}")
+    return lower, upper
+
+
+def check_constraints(armature, names):
+    for name in names:
+        for constraint in armature.pose.bones[name].constraints:
+            if constraint.enabled and constraint.influence > 0.0 and constraint.type not in LIMIT_CONSTRAINTS:
+                raise RigError(
+                    f"bone '{name}' has a {constraint.type.replace('_', ' ').title()} constraint ('{constraint.name}'): "
+                    "Eye Servo cannot drive a bone that another constraint moves; disable it or choose another chain")
+
+
+def build_chain(armature, settings):
+    """The chain of ``armature`` described by its Eye Servo settings (checked; RigError on bad input)."""
+    if armature is None or armature.type != "ARMATURE":
+        raise RigError("the active object is not an armature")
+    camera = settings.camera
+    if camera is None:
+        raise RigError(f"'{armature.name}' has no eye camera: run Set Up Eye on its eye bone")
+    if camera.type != "CAMERA":
+        raise RigError(f"the eye camera '{camera.name}' is not a camera")
+    if camera.data.type != "PERSP":
+        raise RigError(f"the eye camera '{camera.name}' must be a perspective camera")
+    if camera.parent != armature or camera.parent_type != "BONE":
+        raise RigError(f"the eye camera '{camera.name}' must be parented to a bone of '{armature.name}' (parent type Bone)")
+    eye = settings.eye_bone or camera.parent_bone
+    if camera.parent_bone != eye:
+        raise RigError(f"the eye camera '{camera.name}' is parented to bone '{camera.parent_bone}', not to the eye bone '{eye}'")
+    root = settings.root_bone or eye
+    names = bone_chain(armature, root, eye)
+    check_constraints(armature, names)
+
+    orders, dofs, lower, upper, speeds, weights, modes = [], [], [], [], [], [], []
+    for index, name in enumerate(names):
+        pose_bone = armature.pose.bones[name]
+        order = q_order(pose_bone)
+        orders.append(order)
+        modes.append(pose_bone.rotation_mode)
+        low, high, pinned = rotation_limits(pose_bone, order)
+        for axis in range(3):
+            if not pinned[axis]:
+                dofs.append(Dof(index, "ROTATION", axis))
+                lower.append(low[axis])
+                upper.append(high[axis])
+                speeds.append(settings_speed(settings, index, len(names)))
+                weights.append(settings_weight(settings, index, len(names)))
+    if settings.use_root_translation:
+        pose_bone = armature.pose.bones[names[0]]
+        low, high = location_limits(pose_bone)
+        for axis in range(3):
+            if not pose_bone.lock_location[axis] and high[axis] - low[axis] > 1e-9:
+                dofs.append(Dof(0, "LOCATION", axis))
+                lower.append(low[axis])
+                upper.append(high[axis])
+                speeds.append(settings.walk_speed)
+                weights.append(1.0)
+    if not dofs:
+        raise RigError(f"the chain {names[0]} -> {names[-1]} has no free rotation axis (all locked)")
+    return Chain(armature, camera, names, orders, dofs, np.array(lower), np.array(upper),
+                 np.array(speeds), np.array(weights), modes)
+
+
+def settings_speed(settings, index, count):
+    """Speed limit (rad/s) of a chain bone: eyes fast, spine slow (linear along the chain)."""
+    t = index / max(1, count - 1)
+    return settings.body_speed + t * (settings.eye_speed - settings.body_speed)
+
+
+def settings_weight(settings, index, count):
+    """Weight of a chain bone: from ``body_weight`` at the root to ``eye_weight`` at the eye (geometric)."""
+    t = index / max(1, count - 1)
+    return settings.body_weight * (settings.eye_weight / settings.body_weight) ** t

@@ -1,0 +1,166 @@
+"""The chain Jacobian J(q) from pose matrices (eq. 5), and the chain's own forward kinematics.
+
+A pose bone's armature-space matrix is M = P B, with B = T(location) R(q) S(scale) its
+basis and P the frame the basis acts in (parent pose, rest offset). For Euler angles in
+order "ABC" (A applied first, R = R_C R_B R_A) the angular velocity in P is
+
+    w = c' u_C + b' R_C u_B + a' R_C R_B u_A,
+
+so each rotation DoF is a revolute joint about a world axis through the bone's head, and
+each root translation DoF a prismatic joint along P's axis. ``addon.servo.camera_jacobian``
+turns those into the camera twist (camera frame).
+
+``ChainModel`` recomputes the chain's matrices from q alone (rest offsets, the root's
+parent pose and the camera offset read once), so a bake need not write the pose and
+re-evaluate the armature every frame. It is exact for the usual bone settings; ``exact``
+says when it is not (inherit options, a scene that depends on the chain's pose).
+"""
+
+import numpy as np
+
+from ..servo import BLENDER_TO_CAMERA, camera_jacobian
+from .pose import euler_matrix
+
+UNIT = np.eye(3)
+AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
+
+
+def euler_axes(angles, order):
+    """3x3 matrix whose column i is the rotation axis of Euler angle i (x, y, z) in the frame P."""
+    first, second, third = (AXIS_INDEX[c] for c in order)
+    R_third = euler_matrix(_only(angles, third), order)
+    R_second = euler_matrix(_only(angles, second), order)
+    axes = np.empty((3, 3))
+    axes[:, third] = UNIT[third]
+    axes[:, second] = R_third @ UNIT[second]
+    axes[:, first] = R_third @ R_second @ UNIT[first]
+    return axes
+
+
+def _only(angles, axis):
+    values = np.zeros(3)
+    values[axis] = angles[axis]
+    return values
+
+
+def camera_frame(camera_world):
+    """(R_wc, origin) of a camera's world matrix in the core's convention (x right, y down, z forward)."""
+    matrix = np.asarray(camera_world, dtype=float)
+    rotation = matrix[:3, :3] / np.linalg.norm(matrix[:3, :3], axis=0)
+    return rotation @ BLENDER_TO_CAMERA, matrix[:3, 3].copy()
+
+
+def basis_matrix(rotation, location, scale):
+    """4x4 T(location) R S."""
+    basis = np.eye(4)
+    basis[:3, :3] = rotation * np.asarray(scale)[None, :]
+    basis[:3, 3] = location
+    return basis
+
+
+def chain_jacobian(chain, state, armature_world, pose_matrices, camera_world, locations, scales):
+    """J (6 x n) of the eye camera, from the pose matrices of the chain bones (armature space).
+
+    ``locations``/``scales`` are the bones' basis location and scale (the basis rotation
+    comes from ``state``).
+    """
+    axes, pivots = joint_axes(chain, state, armature_world, pose_matrices, locations, scales)
+    R_wc, origin = camera_frame(camera_world)
+    prismatic = np.array([d.kind == "LOCATION" for d in chain.dofs])
+    return camera_jacobian(axes, pivots, prismatic, R_wc, origin), R_wc, origin
+
+
+def joint_axes(chain, state, armature_world, pose_matrices, locations, scales):
+    """World axes (n, 3) and pivots (n, 3) of the chain's DoF."""
+    armature_world = np.asarray(armature_world, dtype=float)
+    n = chain.size
+    axes = np.empty((n, 3))
+    pivots = np.empty((n, 3))
+    frames = {}
+    for i, dof in enumerate(chain.dofs):
+        b = dof.bone
+        if b not in frames:
+            M = np.asarray(pose_matrices[b], dtype=float)
+            R = state.bone_rotation(b)
+            B = basis_matrix(R, locations[b], scales[b])
+            P_world = armature_world @ M @ np.linalg.inv(B)
+            head = (armature_world @ M)[:3, 3]
+            frames[b] = (P_world, head, euler_axes(state.euler[b], chain.orders[b]))
+        P_world, head, local_axes = frames[b]
+        if dof.kind == "ROTATION":
+            axis = P_world[:3, :3] @ local_axes[:, dof.axis]
+            axes[i] = axis / np.linalg.norm(axis)
+            pivots[i] = head
+        else:   # a unit of location moves the head along P's (scaled) axis
+            axes[i] = P_world[:3, dof.axis]
+            pivots[i] = head
+    return axes, pivots
+
+
+class ChainModel:
+    """Forward kinematics of the chain from q: armature-space pose matrices and the camera's world matrix.
+
+    Built from the evaluated scene once (rest offsets, the root's parent pose, the camera's
+    offset from the eye bone, the bones' location and scale channels); ``update_root`` takes
+    the root's parent pose and the armature's world matrix of a new frame.
+    """
+
+    def __init__(self, chain, armature_world, parent_matrix, pose_matrices, camera_world, locations, scales):
+        armature = chain.armature.data.bones
+        self.chain = chain
+        self.locations = [np.array(v, dtype=float) for v in locations]
+        self.scales = [np.array(v, dtype=float) for v in scales]
+        self.rest_offsets = []
+        for index, name in enumerate(chain.bones):
+            bone = armature[name]
+            rest = np.array(bone.matrix_local)
+            if index == 0:
+                parent_rest = np.array(bone.parent.matrix_local) if bone.parent else np.eye(4)
+            else:
+                parent_rest = np.array(armature[chain.bones[index - 1]].matrix_local)
+            self.rest_offsets.append(np.linalg.inv(parent_rest) @ rest)
+        self.armature_world = np.asarray(armature_world, dtype=float)
+        self.parent_matrix = np.asarray(parent_matrix, dtype=float)
+        eye_world = self.armature_world @ np.asarray(pose_matrices[-1], dtype=float)
+        self.camera_offset = np.linalg.inv(eye_world) @ np.asarray(camera_world, dtype=float)
+        self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
+
+    @staticmethod
+    def exact(chain):
+        """None when the model reproduces Blender's evaluation, else the reason it may not."""
+        armature = chain.armature.data.bones
+        for name in chain.bones:
+            bone = armature[name]
+            if not bone.use_inherit_rotation or bone.inherit_scale != "FULL" or not bone.use_local_location \
+                    or bone.use_relative_parent:
+                return f"bone '{name}' does not use the default parent inheritance"
+        return None
+
+    def update_root(self, armature_world, parent_matrix):
+        self.armature_world = np.asarray(armature_world, dtype=float)
+        self.parent_matrix = np.asarray(parent_matrix, dtype=float)
+
+    def pose_matrices(self, state):
+        """Armature-space matrices of the chain bones for ``state``."""
+        matrices = []
+        parent = self.parent_matrix
+        for index in range(len(self.chain.bones)):
+            location = state.location if index == 0 and self.moves_root else self.locations[index]
+            basis = basis_matrix(state.bone_rotation(index), location, self.scales[index])
+            matrix = parent @ self.rest_offsets[index] @ basis
+            matrices.append(matrix)
+            parent = matrix
+        return matrices
+
+    def camera_world(self, pose_matrices):
+        return self.armature_world @ pose_matrices[-1] @ self.camera_offset
+
+    def jacobian(self, state):
+        """(J, R_wc, origin, pose matrices) for ``state``."""
+        matrices = self.pose_matrices(state)
+        camera_world = self.camera_world(matrices)
+        locations = list(self.locations)
+        if self.moves_root:
+            locations[0] = state.location
+        J, R_wc, origin = chain_jacobian(self.chain, state, self.armature_world, matrices, camera_world, locations, self.scales)
+        return J, R_wc, origin, matrices

@@ -1,0 +1,138 @@
+"""Joint coordinates q <-> pose-bone channels, in whatever rotation mode each bone uses.
+
+``ChainState`` keeps, for every chain bone, its rotation as Euler angles in the chain's q
+order for that bone (``Chain.orders``) and the root's location; q is the subset of those
+numbers that are degrees of freedom. Reading converts from the bone's rotation mode
+(any Euler order, quaternion, axis-angle); writing converts back, keeping quaternions in
+the hemisphere of the previous value and Euler angles compatible with the previous ones,
+so keyed curves do not flip.
+"""
+
+import numpy as np
+from mathutils import Euler, Matrix, Quaternion
+
+from .chain import EULER_ORDERS
+
+
+def rotation_matrix_of(pose_bone):
+    """The bone's local rotation (its basis rotation) as a 3x3 mathutils Matrix."""
+    mode = pose_bone.rotation_mode
+    if mode == "QUATERNION":
+        return pose_bone.rotation_quaternion.normalized().to_matrix()
+    if mode == "AXIS_ANGLE":
+        angle, x, y, z = pose_bone.rotation_axis_angle
+        axis = np.array([x, y, z])
+        if np.linalg.norm(axis) < 1e-12:
+            return Matrix.Identity(3)
+        return Matrix.Rotation(angle, 3, axis / np.linalg.norm(axis))
+    return pose_bone.rotation_euler.to_matrix()
+
+
+def euler_matrix(angles, order):
+    """3x3 numpy rotation of Euler angles in Blender's convention ('XYZ': X applied first)."""
+    return np.array(Euler(angles, order).to_matrix())
+
+
+def channel_values(rotation, mode, previous=None):
+    """A 3x3 rotation as the values of a bone's rotation channel in ``mode``.
+
+    ``previous`` (the channel's current values) keeps quaternions in one hemisphere and
+    Euler angles continuous.
+    """
+    matrix = Matrix(rotation) if not isinstance(rotation, Matrix) else rotation
+    if mode == "QUATERNION":
+        quaternion = matrix.to_quaternion()
+        if previous is not None:
+            quaternion.make_compatible(Quaternion(previous))
+        return tuple(quaternion)
+    if mode == "AXIS_ANGLE":
+        axis, angle = matrix.to_quaternion().to_axis_angle()
+        return (angle, axis[0], axis[1], axis[2])
+    if previous is not None:
+        return tuple(matrix.to_euler(mode, Euler(previous, mode)))
+    return tuple(matrix.to_euler(mode))
+
+
+def rotation_data_path(mode):
+    if mode == "QUATERNION":
+        return "rotation_quaternion"
+    if mode == "AXIS_ANGLE":
+        return "rotation_axis_angle"
+    return "rotation_euler"
+
+
+class ChainState:
+    """The chain's pose as arrays: Euler angles (bones x 3, in q order) and the root location."""
+
+    def __init__(self, chain, euler, location):
+        self.chain = chain
+        self.euler = np.array(euler, dtype=float)
+        self.location = np.array(location, dtype=float)
+        self._rotation_index = np.array([d.bone * 3 + d.axis for d in chain.dofs if d.kind == "ROTATION"], dtype=int)
+        self._rotation_slots = np.array([i for i, d in enumerate(chain.dofs) if d.kind == "ROTATION"], dtype=int)
+        self._location_axes = np.array([d.axis for d in chain.dofs if d.kind == "LOCATION"], dtype=int)
+        self._location_slots = np.array([i for i, d in enumerate(chain.dofs) if d.kind == "LOCATION"], dtype=int)
+
+    @classmethod
+    def read(cls, chain):
+        """The current pose of the chain's bones (their channels, not the evaluated pose)."""
+        pose = chain.armature.pose.bones
+        euler = []
+        for name, order in zip(chain.bones, chain.orders):
+            pose_bone = pose[name]
+            if pose_bone.rotation_mode == order:
+                euler.append(tuple(pose_bone.rotation_euler))
+            else:
+                euler.append(tuple(rotation_matrix_of(pose_bone).to_euler(order)))
+        return cls(chain, euler, tuple(pose[chain.bones[0]].location))
+
+    def copy(self):
+        return ChainState(self.chain, self.euler.copy(), self.location.copy())
+
+    @property
+    def q(self):
+        q = np.empty(self.chain.size)
+        q[self._rotation_slots] = self.euler.ravel()[self._rotation_index]
+        q[self._location_slots] = self.location[self._location_axes]
+        return q
+
+    @q.setter
+    def q(self, values):
+        values = np.asarray(values, dtype=float)
+        flat = self.euler.ravel()
+        flat[self._rotation_index] = values[self._rotation_slots]
+        self.euler = flat.reshape(-1, 3)
+        self.location[self._location_axes] = values[self._location_slots]
+
+    def bone_rotation(self, index):
+        """3x3 numpy local rotation of chain bone ``index``."""
+        return euler_matrix(self.euler[index], self.chain.orders[index])
+
+    def channels(self, previous=None):
+        """[(data_path, values)] of every chain channel the servo drives, in each bone's own mode.
+
+        ``previous`` is an earlier result of this method (for continuity); None reads the pose.
+        """
+        chain = self.chain
+        pose = chain.armature.pose.bones
+        out = []
+        for index, name in enumerate(chain.bones):
+            mode = chain.rotation_modes[index]
+            path = rotation_data_path(mode)
+            prior = previous[index][1] if previous is not None else tuple(getattr(pose[name], path))
+            if mode == chain.orders[index]:
+                values = tuple(self.euler[index])
+            else:
+                values = channel_values(Euler(self.euler[index], chain.orders[index]).to_matrix(), mode, prior)
+            out.append((f'pose.bones["{name}"].{path}', values))
+        if len(self._location_axes):
+            out.append((f'pose.bones["{chain.bones[0]}"].location', tuple(self.location)))
+        return out
+
+    def write(self):
+        """Set the chain's pose channels to this state."""
+        pose = self.chain.armature.pose.bones
+        for (path, values), name, mode in zip(self.channels(), self.chain.bones, self.chain.rotation_modes):
+            setattr(pose[name], rotation_data_path(mode), values)
+        if len(self._location_axes):
+            pose[self.chain.bones[0]].location = self.location

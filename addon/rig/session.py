@@ -1,0 +1,140 @@
+"""One rig being servoed: reads the scene, runs the core's law, integrates q.
+
+A ``RigSession`` is built from an armature's Eye Servo settings (the chain, its limits,
+the law's settings) and steps the servo: task from the targets, H = L J, q' from
+``servo_step`` (eq. 1-12), q += q' dt. Two ways to get J and the camera pose:
+
+* ``evaluated``: from the depsgraph's pose matrices (exact: whatever Blender shows);
+* ``model``: from ``ChainModel``'s own forward kinematics (no armature re-evaluation),
+  valid when nothing the servo reads depends on the chain's own pose (``model_blocker``).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, servo_step
+from .chain import build_chain
+from .errors import RigError
+from .kinematics import ChainModel, chain_jacobian
+from .pose import ChainState
+from .targets import SphereCache, intrinsics_of, read_tasks
+
+
+class StepOutcome(NamedTuple):
+    state: ChainState          # the pose after the step
+    error: np.ndarray          # feature error before the step (stacked, weighted)
+    labels: tuple              # one per error row
+    readings: list             # per-target TargetReading (before the step)
+    result: object             # the core's StepResult (None for a step of length 0)
+
+
+def frame_time_step(scene):
+    """Seconds per frame step of the scene (frame_step / fps)."""
+    fps = scene.render.fps / scene.render.fps_base
+    return max(1, scene.frame_step) / fps
+
+
+def evaluated_chain(chain, depsgraph):
+    """(armature world, chain pose matrices, camera world, locations, scales, root's parent matrix) from the depsgraph."""
+    armature = chain.armature.evaluated_get(depsgraph)
+    bones = armature.pose.bones
+    matrices = [np.array(bones[name].matrix) for name in chain.bones]
+    locations = [np.array(bones[name].location) for name in chain.bones]
+    scales = [np.array(bones[name].scale) for name in chain.bones]
+    parent = bones[chain.bones[0]].parent
+    parent_matrix = np.array(parent.matrix) if parent is not None else np.eye(4)
+    camera_world = np.array(chain.camera.evaluated_get(depsgraph).matrix_world)
+    return np.array(armature.matrix_world), matrices, camera_world, locations, scales, parent_matrix
+
+
+def _depends_on(obj, armature, chain_bones, seen=None):
+    seen = seen if seen is not None else set()
+    if obj is None or obj.name in seen:
+        return False
+    seen.add(obj.name)
+    if obj == armature:
+        return False
+    for constraint in getattr(obj, "constraints", ()):
+        if getattr(constraint, "target", None) == armature:
+            return True
+    parent = obj.parent
+    if parent == armature and obj.parent_type == "BONE":
+        bone = armature.data.bones.get(obj.parent_bone)
+        while bone is not None:
+            if bone.name in chain_bones:
+                return True
+            bone = bone.parent
+    return _depends_on(parent, armature, chain_bones, seen)
+
+
+class RigSession:
+    """The servo of one armature: chain, limits, law settings and the moving-target estimate."""
+
+    def __init__(self, armature, scene):
+        settings = getattr(armature, "eye_servo", None)
+        if settings is None:
+            raise RigError("Eye Servo is not registered")
+        self.armature = armature
+        self.scene = scene
+        self.settings = settings
+        self.chain = build_chain(armature, settings)
+        self.limits = JointLimits.make(self.chain.lower, self.chain.upper, self.chain.max_velocity)
+        if settings.rho1 >= settings.rho:
+            raise RigError(f"the stop zone ({settings.rho1:.2f}) must be narrower than the zone ({settings.rho:.2f})")
+        self.law = ServoSettings(gain=settings.gain, method=settings.limit_method, rho=settings.rho, rho1=settings.rho1)
+        self.intrinsics = intrinsics_of(self.chain.camera, scene)
+        self.motion = TargetMotion() if settings.feedforward else None
+        self.spheres = SphereCache()
+        self.model = None
+
+    def model_blocker(self):
+        """None if ``ChainModel`` may replace the depsgraph for this rig, else why not."""
+        reason = ChainModel.exact(self.chain)
+        if reason:
+            return reason
+        chain_bones = set(self.chain.bones)
+        for target in self.settings.targets:
+            if target.enabled and _depends_on(target.object, self.armature, chain_bones):
+                return f"target '{target.object.name}' moves with the chain"
+        if _depends_on(self.chain.camera.parent, self.armature, set()):
+            return "the eye camera's parent depends on the chain"
+        return None
+
+    def read_state(self):
+        return ChainState.read(self.chain)
+
+    def reset_motion(self):
+        if self.motion is not None:
+            self.motion.reset()
+
+    def step(self, state, depsgraph, dt, use_model=False):
+        """One servo step from ``state`` at the scene's current (evaluated) frame.
+
+        With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
+        use from the depsgraph); otherwise the depsgraph must already show ``state``.
+        ``dt`` 0 measures only (no motion).
+        """
+        evaluated = evaluated_chain(self.chain, depsgraph)
+        armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated
+        if use_model:
+            if self.model is None:
+                self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
+            self.model.update_root(armature_world, parent_matrix)
+            J, R_wc, origin, _ = self.model.jacobian(state)
+        else:
+            J, R_wc, origin = chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
+        reading = read_tasks(self.settings, R_wc, origin, self.intrinsics, depsgraph, self.spheres)
+        task = reading.task
+        if dt <= 0.0:
+            return StepOutcome(state, task.error, task.labels, reading.targets, None)
+        q = state.q
+        H = task.interaction @ J
+        velocity = self.motion.update(task.error, H, q, dt) if self.motion is not None else None
+        try:
+            result = servo_step(H, task.error, q, dt, self.limits, self.law, self.chain.weights, velocity)
+        except ServoError as exc:
+            raise RigError(str(exc)) from None
+        new_state = state.copy()
+        new_state.q = q + result.velocity * dt
+        return StepOutcome(new_state, task.error, task.labels, reading.targets, result)

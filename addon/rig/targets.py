@@ -1,0 +1,134 @@
+"""Reads the rig's targets from the scene into the core's visual tasks (section 4.1).
+
+Each enabled target follows a scene object: its origin (point), its bounding sphere
+(sphere; or a given radius around its origin) or its mesh corners (polygon). Desired
+positions are camera-view fractions (as ``world_to_camera_view``) converted to
+normalized coordinates with the eye camera's intrinsics.
+"""
+
+from typing import List, NamedTuple
+
+import numpy as np
+
+from ..servo import Intrinsics, ServoError, point_to_point, polygon_to_polygon, sphere_to_circle, sphere_to_point, stack_tasks
+from .errors import RigError
+
+
+def intrinsics_of(camera, scene):
+    """The core's Intrinsics of a Blender camera object rendered with ``scene``'s settings."""
+    data = camera.data
+    render = scene.render
+    scale = render.resolution_percentage / 100.0
+    return Intrinsics(
+        focal_length=data.lens, sensor_width=data.sensor_width, sensor_height=data.sensor_height,
+        sensor_fit=data.sensor_fit, resolution_x=max(1.0, render.resolution_x * scale),
+        resolution_y=max(1.0, render.resolution_y * scale), pixel_aspect_x=render.pixel_aspect_x,
+        pixel_aspect_y=render.pixel_aspect_y, shift_x=data.shift_x, shift_y=data.shift_y)
+
+
+class TargetReading(NamedTuple):
+    """What one target looks like now: its task rows and, for drawing, its current image points."""
+
+    index: int
+    name: str
+    rows: slice
+    current: np.ndarray        # (k, 2) current feature points, camera-view fractions
+    desired: np.ndarray        # (k, 2) desired points, camera-view fractions
+    desired_radius: float      # sphere: fraction of the image width (0 for others)
+
+
+class TaskReading(NamedTuple):
+    task: object               # the stacked core Task
+    targets: List[TargetReading]
+
+
+class SphereCache:
+    """Local bounding-sphere centre and radius of mesh objects, computed once per mesh."""
+
+    def __init__(self):
+        self._spheres = {}
+
+    def world_sphere(self, obj, world):
+        key = (obj.name, obj.data.name if obj.data is not None else "")
+        found = self._spheres.get(key)
+        if found is None:
+            corners = np.array([tuple(c) for c in obj.bound_box])
+            centre = 0.5 * (corners.min(axis=0) + corners.max(axis=0))
+            radius = 0.0
+            if obj.type == "MESH" and len(obj.data.vertices):
+                co = np.empty(len(obj.data.vertices) * 3)
+                obj.data.vertices.foreach_get("co", co)
+                radius = float(np.max(np.linalg.norm(co.reshape(-1, 3) - centre, axis=1)))
+            else:
+                radius = 0.5 * float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
+            found = self._spheres[key] = (centre, radius)
+        centre, radius = found
+        scale = float(np.max(np.linalg.norm(world[:3, :3], axis=0)))
+        return world[:3, :3] @ centre + world[:3, 3], radius * scale
+
+
+def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, spheres):
+    """The stacked task of the rig's enabled targets, for a camera at (R_wc, origin)."""
+    tasks, readings, weights = [], [], []
+    row = 0
+    to_camera = lambda X: camera_rotation.T @ (np.asarray(X, dtype=float) - camera_origin)
+    to_fraction = lambda xy: intrinsics.view_fraction_from_normalized(np.asarray(xy, dtype=float).reshape(-1, 2))
+    for index, target in enumerate(settings.targets):
+        if not target.enabled or target.weight <= 0.0:
+            continue
+        obj = target.object
+        if obj is None:
+            raise RigError(f"target {index + 1} has no object (it was deleted or never set)")
+        label = f"target {index + 1} ('{obj.name}')"
+        world = np.array(obj.evaluated_get(depsgraph).matrix_world)
+        desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))
+        try:
+            if target.kind == "POINT":
+                X = to_camera(world[:3, 3])
+                task = point_to_point(X, desired)
+                current = X[:2] / X[2]
+                desired_points, radius = desired[None, :], 0.0
+            elif target.kind in ("SPHERE", "SPHERE_CENTRE"):
+                if target.radius > 0.0:
+                    centre, r = world[:3, 3], target.radius
+                else:
+                    centre, r = spheres.world_sphere(obj, world)
+                if r <= 0.0:
+                    raise RigError(f"{label} has no size to see: give it a radius")
+                C = to_camera(centre)
+                if target.kind == "SPHERE":
+                    task = sphere_to_circle(C, r, desired, intrinsics.normalized_length_from_width_fraction(target.desired_radius), "RADIUS")
+                    radius = target.desired_radius
+                else:
+                    task = sphere_to_point(C, r, desired)
+                    radius = 0.0
+                current = task.error[:2] + desired
+                desired_points = desired[None, :]
+            elif target.kind == "POLYGON":
+                corners = _mesh_corners(obj, world, label)
+                wanted = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
+                task = polygon_to_polygon(np.array([to_camera(c) for c in corners]), wanted)
+                current = (task.error.reshape(-1, 2) + wanted)
+                desired_points, radius = wanted, 0.0
+            else:
+                raise RigError(f"{label} has an unknown kind '{target.kind}'")
+        except ServoError as exc:
+            raise RigError(f"{label}: {exc}") from None
+        size = task.error.size
+        readings.append(TargetReading(index, obj.name, slice(row, row + size), to_fraction(current),
+                                      to_fraction(desired_points), radius))
+        tasks.append(task)
+        weights.append(target.weight)
+        row += size
+    if not tasks:
+        raise RigError("no enabled target: add one (select an object, then Add Target)")
+    return TaskReading(stack_tasks(tasks, weights), readings)
+
+
+def _mesh_corners(obj, world, label):
+    if obj.type != "MESH" or len(obj.data.vertices) < 4:
+        raise RigError(f"{label} must be a mesh with at least 4 vertices (its corners) to be a polygon target")
+    co = np.empty(len(obj.data.vertices) * 3)
+    obj.data.vertices.foreach_get("co", co)
+    local = co.reshape(-1, 3)[:4]
+    return local @ world[:3, :3].T + world[:3, 3]

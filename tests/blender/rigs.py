@@ -1,0 +1,57 @@
+"""Small armatures built by script for the rig-layer tests (bpy only)."""
+
+import math
+
+import bpy
+from mathutils import Matrix, Vector
+
+
+def add_test_rig(scene, modes=("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), name="Rig"):
+    """An armature hips -> spine -> neck -> head -> eye facing -Y, with an eye camera.
+
+    Each chain bone has a Limit Rotation (local space, XYZ order) of +-60 degrees except
+    the eye (+-35). Returns (armature object, camera object).
+    """
+    data = bpy.data.armatures.new(name)
+    armature = bpy.data.objects.new(name, data)
+    scene.collection.objects.link(armature)
+    armature.location = (0.2, 0.1, 0.0)
+    armature.rotation_euler = (0.0, 0.0, 0.3)
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.object.mode_set(mode="EDIT")
+    layout = [("hips", None, (0, 0, 1.0), (0, 0, 1.1)),
+              ("spine", "hips", (0, 0, 1.1), (0, 0.02, 1.4)),
+              ("neck", "spine", (0, 0.02, 1.4), (0, 0.0, 1.55)),
+              ("head", "neck", (0, 0.0, 1.55), (0, 0.0, 1.7)),
+              ("eye", "head", (0, -0.08, 1.62), (0, -0.12, 1.62))]
+    for bone_name, parent, head, tail in layout:
+        bone = data.edit_bones.new(bone_name)
+        bone.head, bone.tail = head, tail
+        if parent:
+            bone.parent = data.edit_bones[parent]
+    data.edit_bones["eye"].roll = 0.0
+    bpy.ops.object.mode_set(mode="OBJECT")
+    for bone_name, mode in zip(("spine", "neck", "head", "eye"), modes):
+        pose_bone = armature.pose.bones[bone_name]
+        pose_bone.rotation_mode = mode
+        limit = pose_bone.constraints.new("LIMIT_ROTATION")
+        limit.owner_space = "LOCAL"
+        span = math.radians(35 if bone_name == "eye" else 60)
+        for axis in "xyz":
+            setattr(limit, f"use_limit_{axis}", True)
+            setattr(limit, f"min_{axis}", -span)
+            setattr(limit, f"max_{axis}", span)
+    armature.pose.bones["eye"].lock_rotation = (False, True, False)
+    camera = bpy.data.objects.new("EyeCamera", bpy.data.cameras.new("EyeCamera"))
+    scene.collection.objects.link(camera)
+    camera.parent = armature
+    camera.parent_type = "BONE"
+    camera.parent_bone = "eye"
+    # bone-parented objects sit at the bone's tail in the bone's frame: look along the bone's +Y
+    camera.matrix_parent_inverse = Matrix.Identity(4)
+    camera.location = (0.0, 0.0, 0.0)
+    camera.rotation_euler = (math.radians(-90), 0.0, math.radians(180))
+    camera.data.lens = 35
+    camera.data.clip_start = 0.01
+    bpy.context.view_layer.update()
+    return armature, camera

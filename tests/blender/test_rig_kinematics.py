@@ -1,0 +1,110 @@
+"""The rig layer's J(q) and projection against Blender's own depsgraph evaluation."""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Matrix, Vector
+
+from addon import properties
+from addon.rig.chain import build_chain
+from addon.rig.kinematics import camera_frame, chain_jacobian, ChainModel
+from addon.rig.pose import ChainState
+from addon.rig.session import evaluated_chain
+from addon.rig.targets import intrinsics_of
+from addon.servo import BLENDER_TO_CAMERA, project
+from rigs import add_test_rig
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    for cls in properties.CLASSES:
+        bpy.utils.register_class(cls)
+    properties.register()
+    yield
+    properties.unregister()
+    for cls in reversed(properties.CLASSES):
+        bpy.utils.unregister_class(cls)
+
+
+def twist_between(before, after, h, centre):
+    """Camera twist (camera frame at ``centre``, core convention) from two world matrices h apart."""
+    R0, o0 = camera_frame(before)
+    R1, o1 = camera_frame(after)
+    Rc, _ = camera_frame(centre)
+    v = Rc.T @ (o1 - o0) / h
+    axis, angle = Matrix((R0.T @ R1).tolist()).to_quaternion().to_axis_angle()   # log of the relative rotation
+    return np.concatenate([v, np.array(axis) * angle / h])
+
+
+def setup_chain(scene, modes, root="spine", translation=False):
+    armature, camera = add_test_rig(scene, modes)
+    settings = armature.eye_servo
+    settings.camera, settings.root_bone, settings.eye_bone = camera, root, "eye"
+    settings.use_root_translation = translation
+    return armature, camera, build_chain(armature, settings)
+
+
+@pytest.mark.parametrize("modes", [("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), ("QUATERNION", "YZX", "XYZ", "XYZ")])
+@pytest.mark.parametrize("translation", [False, True])
+def test_jacobian_matches_blender_depsgraph(empty_scene, modes, translation):
+    scene = empty_scene
+    armature, camera, chain = setup_chain(scene, modes, root="hips" if translation else "spine", translation=translation)
+    rng = np.random.default_rng(1)
+    state = ChainState.read(chain)
+    state.q = rng.uniform(-0.4, 0.4, chain.size)
+    state.write()
+    bpy.context.view_layer.update()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    world, matrices, cam_world, locations, scales, _ = evaluated_chain(chain, depsgraph)
+    J, _, _ = chain_jacobian(chain, state, world, matrices, cam_world, locations, scales)
+    h = 1e-2           # Blender evaluates in float32: a larger step keeps rounding below 1e-5
+    for i in range(chain.size):
+        worlds = []
+        for sign in (-1, 1):
+            moved = state.copy()
+            q = moved.q
+            q[i] += sign * h
+            moved.q = q
+            moved.write()
+            bpy.context.view_layer.update()
+            worlds.append(np.array(camera.evaluated_get(bpy.context.evaluated_depsgraph_get()).matrix_world))
+        numeric = twist_between(worlds[0], worlds[1], 2 * h, cam_world)
+        column = J[:, i]
+        error = np.max(np.abs(column - numeric)) / max(1.0, np.max(np.abs(numeric)))
+        assert error <= 1e-4, (chain.dofs[i], column, numeric)
+    state.write()
+
+
+def test_model_forward_kinematics_matches_blender(empty_scene):
+    armature, camera, chain = setup_chain(empty_scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    state = ChainState.read(chain)
+    world, matrices, cam_world, locations, scales, parent = evaluated_chain(chain, depsgraph)
+    model = ChainModel(chain, world, parent, matrices, cam_world, locations, scales)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        state.q = rng.uniform(-0.5, 0.5, chain.size)
+        state.write()
+        bpy.context.view_layer.update()
+        world, matrices, cam_world, *_ = evaluated_chain(chain, bpy.context.evaluated_depsgraph_get())
+        ours = model.pose_matrices(state)
+        for blender, mine in zip(matrices, ours):
+            np.testing.assert_allclose(mine, blender, atol=1e-5)   # float32 evaluation
+        np.testing.assert_allclose(model.camera_world(ours), cam_world, atol=1e-5)   # float32 evaluation
+
+
+def test_projection_of_targets_matches_world_to_camera_view(empty_scene):
+    scene = empty_scene
+    armature, camera, chain = setup_chain(scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"))
+    scene.render.resolution_x, scene.render.resolution_y = 640, 360
+    bpy.context.view_layer.update()
+    intrinsics = intrinsics_of(camera, scene)
+    R_wc, origin = camera_frame(np.array(camera.matrix_world))
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        local = np.array([rng.uniform(-0.4, 0.4), rng.uniform(-0.3, 0.3), 1.0]) * rng.uniform(0.5, 4)
+        world = R_wc @ local + origin
+        ours = intrinsics.view_fraction_from_normalized(project(R_wc.T @ (world - origin)))
+        expected = world_to_camera_view(scene, camera, Vector(world))
+        assert abs(ours[0] - expected.x) < 1e-6 and abs(ours[1] - expected.y) < 1e-6
