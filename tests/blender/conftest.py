@@ -17,3 +17,27 @@ def empty_scene():
     """A fresh, empty factory scene."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     return bpy.context.scene
+
+
+ROOT = os.path.dirname(os.path.dirname(HERE))
+
+
+def import_addon():
+    """The repository imported as the package ``eye_servo`` (as Blender imports an extension)."""
+    import importlib
+    import tempfile
+    if "eye_servo" in sys.modules:
+        return sys.modules["eye_servo"]
+    folder = tempfile.mkdtemp(prefix="eye_servo_pkg_")
+    os.symlink(ROOT, os.path.join(folder, "eye_servo"))
+    sys.path.insert(0, folder)
+    return importlib.import_module("eye_servo")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def addon():
+    """The add-on, registered for the whole Blender test session."""
+    module = import_addon()
+    module.register()
+    yield module
+    module.unregister()

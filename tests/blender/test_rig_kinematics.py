@@ -6,7 +6,6 @@ import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Matrix, Vector
 
-from addon import properties
 from addon.rig.chain import build_chain
 from addon.rig.kinematics import camera_frame, chain_jacobian, ChainModel
 from addon.rig.pose import ChainState
@@ -14,17 +13,6 @@ from addon.rig.session import evaluated_chain
 from addon.rig.targets import intrinsics_of
 from addon.servo import BLENDER_TO_CAMERA, project
 from rigs import add_test_rig
-
-
-@pytest.fixture(scope="module", autouse=True)
-def registered():
-    for cls in properties.CLASSES:
-        bpy.utils.register_class(cls)
-    properties.register()
-    yield
-    properties.unregister()
-    for cls in reversed(properties.CLASSES):
-        bpy.utils.unregister_class(cls)
 
 
 def twist_between(before, after, h, centre):

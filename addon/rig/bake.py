@@ -1,0 +1,116 @@
+"""Bake: step the servo over a frame range and key every chain channel each frame.
+
+The chain's state stays in arrays during the bake; where the servo may use its own
+forward kinematics (``RigSession.model_blocker``), only the scene's other animation is
+evaluated per frame (the armature is not re-evaluated), otherwise the pose is written
+and the depsgraph updated each frame. Keys are written once at the end, in bulk, and
+only replace the chain's keys inside the range (``keys.replace_keys``); they are marked
+as generated keys. The image error is keyed as custom properties (``live.py``).
+"""
+
+import numpy as np
+
+from .chain import build_chain
+from .errors import RigError
+from .keys import remove_keys, replace_keys
+from .live import ERROR_PROPERTY, write_error_properties
+from .pose import rotation_data_path
+from .session import RigSession, frame_time_step
+
+
+class Bake:
+    """A bake in progress: ``begin``, then ``advance`` until ``done``, then ``finish`` (or ``cancel``)."""
+
+    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of):
+        if frame_end < frame_start:
+            raise RigError(f"the bake range is empty (start {frame_start} is after end {frame_end})")
+        self.scene = scene
+        self.armature = armature
+        self.depsgraph_of = depsgraph_of          # () -> the evaluated depsgraph
+        self.session = RigSession(armature, scene)
+        self.frames = list(range(frame_start, frame_end + 1))
+        self.original_frame = scene.frame_current
+        self.blocker = self.session.model_blocker()
+        self.dt = frame_time_step(scene) / max(1, scene.frame_step)
+        self.position = 0
+        self.channel_rows = []
+        self.errors = []
+        self.labels = None
+        self.state = None
+        self.previous = None
+
+    @property
+    def use_model(self):
+        return self.blocker is None
+
+    @property
+    def done(self):
+        return self.position >= len(self.frames)
+
+    @property
+    def progress(self):
+        return self.position / len(self.frames)
+
+    def _measure_after(self, state):
+        """The error seen at this frame with ``state`` (what the frame will show)."""
+        if not self.use_model:
+            state.write()
+            self.depsgraph_of().update()
+        return self.session.step(state, self.depsgraph_of(), 0.0, use_model=self.use_model).error
+
+    def advance(self):
+        """Servo one frame of the range."""
+        frame = self.frames[self.position]
+        self.scene.frame_set(frame)
+        depsgraph = self.depsgraph_of()
+        if self.state is None:
+            self.state = self.session.read_state()
+            outcome = self.session.step(self.state, depsgraph, 0.0)
+            error = outcome.error
+        else:
+            if not self.use_model:
+                self.state.write()
+                depsgraph.update()
+            outcome = self.session.step(self.state, depsgraph, self.dt, use_model=self.use_model)
+            self.state = outcome.state
+            error = self._measure_after(self.state)
+        if self.labels is None:
+            self.labels = outcome.labels
+        elif outcome.labels != self.labels:
+            raise RigError(f"the targets changed during the bake at frame {frame}")
+        self.previous = self.state.channels(self.previous)
+        self.channel_rows.append([v for _, values in self.previous for v in values])
+        self.errors.append(error)
+        self.position += 1
+
+    def finish(self):
+        """Write the keys of the whole range and go back to the frame the bake started from."""
+        frames = np.array(self.frames[:self.position], dtype=float)
+        values = np.array(self.channel_rows)
+        column = 0
+        names = self.session.chain.bones + [self.session.chain.bones[0]]
+        for (path, channel), name in zip(self.previous, names):
+            for index in range(len(channel)):
+                replace_keys(self.armature, path, index, frames, values[:, column], group_name=name)
+                column += 1
+        write_error_properties(self.armature, frames, np.array(self.errors), self.labels)
+        self.state.write()
+        self.scene.frame_set(self.original_frame)
+
+    def cancel(self):
+        self.scene.frame_set(self.original_frame)
+
+
+def clear_baked_keys(armature, frame_start, frame_end):
+    """Remove the generated keys of the chain's channels and of the error properties in the range."""
+    chain = build_chain(armature, armature.eye_servo)
+    removed = 0
+    for name, mode in zip(chain.bones, chain.rotation_modes):
+        path = f'pose.bones["{name}"].{rotation_data_path(mode)}'
+        for index in range(4 if mode in ("QUATERNION", "AXIS_ANGLE") else 3):
+            removed += remove_keys(armature, path, index, frame_start, frame_end)
+        for index in range(3):
+            removed += remove_keys(armature, f'pose.bones["{name}"].location', index, frame_start, frame_end)
+    for prop in [k for k in armature.keys() if k.startswith(ERROR_PROPERTY)]:
+        removed += remove_keys(armature, f'["{prop}"]', 0, frame_start, frame_end)
+    return removed

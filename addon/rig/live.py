@@ -1,0 +1,128 @@
+"""Live servo while the timeline plays: the body of the frame-change handler.
+
+For every armature whose ``eye_servo.live`` is on: when the frame advances by one step
+(playback), read the targets at this frame, run one servo step with dt = frame step /
+fps, write the pose and, if ``record`` is on, key it. When the frame jumps (scrubbing,
+jumping to the start), re-read the pose at that frame and start again from it without
+integrating. Errors go to the rig's ``status`` (and the console once per message); the
+handler never raises.
+"""
+
+import numpy as np
+
+from .errors import RigError
+from .keys import replace_keys
+from .session import RigSession, frame_time_step
+
+ERROR_PROPERTY = "eye_servo_error"
+
+
+class LiveRig:
+    """What the handler remembers of one live rig between frames."""
+
+    def __init__(self, session, state, frame, signature):
+        self.session = session
+        self.state = state
+        self.frame = frame
+        self.signature = signature
+        self.previous_channels = None
+
+
+_rigs = {}
+_reported = {}
+
+
+def reset():
+    """Forget every live rig (file load, unregister)."""
+    _rigs.clear()
+    _reported.clear()
+
+
+def settings_signature(armature):
+    """What, if changed, needs a new session (chain, limits or law)."""
+    s = armature.eye_servo
+    return (s.camera.name if s.camera else "", s.root_bone, s.eye_bone, s.gain, s.limit_method, s.rho, s.rho1,
+            s.feedforward, s.use_root_translation, s.body_weight, s.eye_weight, s.body_speed, s.eye_speed,
+            s.walk_speed, len(s.targets))
+
+
+def key_frame(armature, state, frame, error, labels, previous=None):
+    """Key the chain's channels and the image error at ``frame`` (one key each, in bulk per curve)."""
+    channels = state.channels(previous)
+    frames = np.array([float(frame)])
+    for (path, values), name in zip(channels, state.chain.bones + [state.chain.bones[0]]):
+        for index, value in enumerate(values):
+            replace_keys(armature, path, index, frames, np.array([value]), group_name=name)
+    write_error_properties(armature, frames, np.array([error]), labels)
+    return channels
+
+
+def write_error_properties(armature, frames, errors, labels):
+    """Key the image error (norm and components) as custom properties of the armature.
+
+    ``errors`` is (frames, rows); the Graph Editor then shows the error against frame
+    (the paper's Figure 4).
+    """
+    errors = np.atleast_2d(errors)
+    norms = np.linalg.norm(errors, axis=1)
+    armature[ERROR_PROPERTY] = float(norms[-1])
+    replace_keys(armature, f'["{ERROR_PROPERTY}"]', 0, frames, norms, group_name="Eye Servo error")
+    for row, label in enumerate(labels):
+        name = f"{ERROR_PROPERTY}_{row}_{label}"
+        armature[name] = float(errors[-1, row])
+        replace_keys(armature, f'["{name}"]', 0, frames, errors[:, row], group_name="Eye Servo error")
+
+
+def _report(armature, message):
+    settings = armature.eye_servo
+    if settings.status != message:
+        settings.status = message
+    if message and _reported.get(armature.name) != message:
+        print(f"Eye Servo: {armature.name}: {message}")
+    _reported[armature.name] = message
+
+
+def servo_live_rig(armature, scene, depsgraph):
+    """One handler call for one live rig (raises RigError on bad input)."""
+    settings = armature.eye_servo
+    key = armature.as_pointer()
+    frame = scene.frame_current
+    entry = _rigs.get(key)
+    signature = settings_signature(armature)
+    advancing = entry is not None and entry.signature == signature and frame == entry.frame + max(1, scene.frame_step)
+    if not advancing:
+        session = RigSession(armature, scene)
+        state = session.read_state()
+        outcome = session.step(state, depsgraph, 0.0)
+        _rigs[key] = LiveRig(session, state, frame, signature)
+        settings.error_norm = float(np.linalg.norm(outcome.error))
+        return
+    session = entry.session
+    use_model = session.model_blocker() is None
+    if not use_model:
+        entry.state.write()
+        depsgraph.update()
+    outcome = session.step(entry.state, depsgraph, frame_time_step(scene), use_model=use_model)
+    entry.state = outcome.state
+    entry.frame = frame
+    entry.state.write()
+    settings.error_norm = float(np.linalg.norm(outcome.error))
+    if settings.record:
+        entry.previous_channels = key_frame(armature, entry.state, frame, outcome.error, outcome.labels, entry.previous_channels)
+
+
+def on_frame_change(scene, depsgraph):
+    """Servo every live rig of ``scene``; never raises."""
+    for armature in [o for o in scene.objects if o.type == "ARMATURE"]:
+        settings = getattr(armature, "eye_servo", None)
+        if settings is None or not settings.live:
+            continue
+        try:
+            servo_live_rig(armature, scene, depsgraph)
+            _report(armature, "")
+        except RigError as exc:
+            _rigs.pop(armature.as_pointer(), None)
+            _report(armature, str(exc))
+        except Exception as exc:   # a handler must never raise: say it once, keep playing
+            _rigs.pop(armature.as_pointer(), None)
+            _report(armature, f"internal error: {type(exc).__name__}: {exc}")

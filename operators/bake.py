@@ -1,0 +1,144 @@
+"""Bake and Clear: key the servo's motion over a frame range, or remove those keys.
+
+In the UI the bake runs as a modal operator (progress in the status bar, Esc cancels);
+in background mode it runs at once and prints its progress.
+"""
+
+import bpy
+
+from ..addon.rig.bake import Bake, clear_baked_keys
+from ..addon.rig.errors import RigError
+from .common import active_armature, armature_poll
+
+
+def _range(operator, context):
+    scene = context.scene
+    start = operator.frame_start if operator.frame_start >= 0 else scene.frame_start
+    end = operator.frame_end if operator.frame_end >= 0 else scene.frame_end
+    return start, end
+
+
+class EYE_SERVO_OT_bake(bpy.types.Operator):
+    """Servo the active armature over the frame range and key its chain every frame"""
+
+    bl_idname = "eye_servo.bake"
+    bl_label = "Bake Gaze"
+    bl_options = {"REGISTER", "UNDO"}
+
+    frame_start: bpy.props.IntProperty(name="Start", default=-1, description="First frame (-1: the scene's start)")
+    frame_end: bpy.props.IntProperty(name="End", default=-1, description="Last frame (-1: the scene's end)")
+
+    _bake = None
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def _start(self, context):
+        start, end = _range(self, context)
+        armature = active_armature(context)
+        try:
+            self._bake = Bake(context.scene, armature, start, end, context.evaluated_depsgraph_get)
+        except RigError as exc:
+            armature.eye_servo.status = str(exc)
+            self.report({"ERROR"}, str(exc))
+            return False
+        return True
+
+    def _fail(self, context, exc):
+        self._bake.cancel()
+        active_armature(context).eye_servo.status = str(exc)
+        self.report({"ERROR"}, str(exc))
+        return {"CANCELLED"}
+
+    def _finish(self, context):
+        bake = self._bake
+        bake.finish()
+        active_armature(context).eye_servo.status = ""
+        self.report({"INFO"}, f"Baked {len(bake.frames)} frames ({'own kinematics' if bake.use_model else 'depsgraph: ' + bake.blocker})")
+        return {"FINISHED"}
+
+    def execute(self, context):
+        if not self._start(context):
+            return {"CANCELLED"}
+        bake = self._bake
+        step = max(1, len(bake.frames) // 10)
+        try:
+            while not bake.done:
+                bake.advance()
+                if bpy.app.background and bake.position % step == 0:
+                    print(f"Eye Servo: baking {bake.position}/{len(bake.frames)} frames")
+        except RigError as exc:
+            return self._fail(context, exc)
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        if bpy.app.background:
+            return self.execute(context)
+        if not self._start(context):
+            return {"CANCELLED"}
+        window_manager = context.window_manager
+        window_manager.progress_begin(0, 100)
+        self._timer = window_manager.event_timer_add(0.001, window=context.window)
+        window_manager.modal_handler_add(self)
+        context.workspace.status_text_set("Eye Servo: baking the gaze... Esc to cancel")
+        return {"RUNNING_MODAL"}
+
+    def _cleanup(self, context):
+        window_manager = context.window_manager
+        window_manager.progress_end()
+        if self._timer is not None:
+            window_manager.event_timer_remove(self._timer)
+            self._timer = None
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._cleanup(context)
+            self._bake.cancel()
+            self.report({"WARNING"}, "Bake cancelled: no key was changed")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        try:
+            for _ in range(5):
+                if self._bake.done:
+                    break
+                self._bake.advance()
+        except RigError as exc:
+            self._cleanup(context)
+            return self._fail(context, exc)
+        context.window_manager.progress_update(int(100 * self._bake.progress))
+        if self._bake.done:
+            self._cleanup(context)
+            return self._finish(context)
+        return {"RUNNING_MODAL"}
+
+
+class EYE_SERVO_OT_clear(bpy.types.Operator):
+    """Remove the keys that Bake Gaze wrote on the active armature's chain in the frame range"""
+
+    bl_idname = "eye_servo.clear"
+    bl_label = "Clear Gaze Keys"
+    bl_options = {"REGISTER", "UNDO"}
+
+    frame_start: bpy.props.IntProperty(name="Start", default=-1, description="First frame (-1: the scene's start)")
+    frame_end: bpy.props.IntProperty(name="End", default=-1, description="Last frame (-1: the scene's end)")
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def execute(self, context):
+        start, end = _range(self, context)
+        try:
+            removed = clear_baked_keys(active_armature(context), start, end)
+        except RigError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Removed {removed} generated keys in frames {start}-{end}")
+        return {"FINISHED"}
+
+
+CLASSES = (EYE_SERVO_OT_bake, EYE_SERVO_OT_clear)

@@ -1,0 +1,109 @@
+"""Rig operators: set up the eye camera and chain; one servo step."""
+
+import math
+
+import bpy
+from mathutils import Matrix
+
+from ..addon.rig.chain import bone_chain, build_chain
+from ..addon.rig.errors import RigError
+from ..addon.rig.session import RigSession, frame_time_step
+from .common import active_armature, armature_poll
+
+
+def _make_eye_camera(context, armature, bone_name):
+    """A camera on the eye bone's tail looking along the bone's +Y axis, the bone's +Z up."""
+    data = bpy.data.cameras.new(f"{armature.name} Eye")
+    data.lens = 35.0
+    data.clip_start = 0.01
+    camera = bpy.data.objects.new(f"{armature.name} Eye", data)
+    collection = armature.users_collection[0] if armature.users_collection else context.scene.collection
+    collection.objects.link(camera)
+    camera.parent = armature
+    camera.parent_type = "BONE"
+    camera.parent_bone = bone_name
+    camera.matrix_parent_inverse = Matrix.Identity(4)
+    camera.location = (0.0, 0.0, 0.0)
+    camera.rotation_mode = "XYZ"
+    camera.rotation_euler = (math.radians(90.0), 0.0, 0.0)   # camera -Z -> bone +Y, camera +Y -> bone +Z
+    return camera
+
+
+class EYE_SERVO_OT_setup(bpy.types.Operator):
+    """Set up the active armature's eye: a camera on the eye bone and the chain from the root bone"""
+
+    bl_idname = "eye_servo.setup"
+    bl_label = "Set Up Eye"
+    bl_options = {"REGISTER", "UNDO"}
+
+    eye_bone: bpy.props.StringProperty(name="Eye Bone", description="Bone that carries the eye camera (default: the active bone)")
+    root_bone: bpy.props.StringProperty(name="Root Bone", description="First bone of the servoed chain (default: the eye bone's root ancestor)")
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def execute(self, context):
+        armature = active_armature(context)
+        bones = armature.data.bones
+        eye = self.eye_bone or (bones.active.name if bones.active else "")
+        if not eye:
+            self.report({"ERROR"}, "Choose the eye bone (make it the active bone, or give its name)")
+            return {"CANCELLED"}
+        root = self.root_bone
+        if not root:
+            bone = bones.get(eye)
+            while bone is not None and bone.parent is not None:
+                bone = bone.parent
+            root = bone.name if bone is not None else eye
+        try:
+            bone_chain(armature, root, eye)
+        except RigError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        settings = armature.eye_servo
+        camera = settings.camera
+        if camera is None or camera.parent != armature or camera.parent_bone != eye:
+            camera = _make_eye_camera(context, armature, eye)
+        previous = (settings.camera, settings.root_bone, settings.eye_bone)
+        settings.camera, settings.root_bone, settings.eye_bone = camera, root, eye
+        try:
+            chain = build_chain(armature, settings)
+        except RigError as exc:
+            settings.camera, settings.root_bone, settings.eye_bone = previous
+            if camera is not previous[0]:
+                bpy.data.objects.remove(camera)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom")
+        return {"FINISHED"}
+
+
+class EYE_SERVO_OT_step(bpy.types.Operator):
+    """Run one servo iteration at the current frame and pose the chain"""
+
+    bl_idname = "eye_servo.step"
+    bl_label = "Servo Step"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def execute(self, context):
+        armature = active_armature(context)
+        try:
+            session = RigSession(armature, context.scene)
+            state = session.read_state()
+            outcome = session.step(state, context.evaluated_depsgraph_get(), frame_time_step(context.scene))
+        except RigError as exc:
+            armature.eye_servo.status = str(exc)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        outcome.state.write()
+        armature.eye_servo.status = ""
+        armature.eye_servo.error_norm = float(sum(e * e for e in outcome.error) ** 0.5)
+        return {"FINISHED"}
+
+
+CLASSES = (EYE_SERVO_OT_setup, EYE_SERVO_OT_step)

@@ -1,0 +1,68 @@
+"""Target operators: add targets from the selected objects, remove one."""
+
+import bpy
+
+from ..addon.properties import TARGET_KINDS
+from .common import active_armature, armature_poll
+
+
+class EYE_SERVO_OT_target_add(bpy.types.Operator):
+    """Add a target for each selected object (not armatures, not the eye camera) to the active armature"""
+
+    bl_idname = "eye_servo.target_add"
+    bl_label = "Add Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    kind: bpy.props.EnumProperty(name="Kind", items=TARGET_KINDS, default="POINT",
+                                 description="Which image feature of each object to servo on")
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def execute(self, context):
+        armature = active_armature(context)
+        settings = armature.eye_servo
+        chosen = [o for o in context.selected_objects if o.type != "ARMATURE" and o != settings.camera]
+        if not chosen:
+            self.report({"ERROR"}, "Select the objects to look at (with the armature active), then Add Target")
+            return {"CANCELLED"}
+        if self.kind == "POLYGON":
+            bad = [o.name for o in chosen if o.type != "MESH" or len(o.data.vertices) < 4]
+            if bad:
+                self.report({"ERROR"}, f"A polygon target needs a mesh with 4 corners: {', '.join(bad)} is not one")
+                return {"CANCELLED"}
+        for obj in chosen:
+            target = settings.targets.add()
+            target.kind = self.kind
+            target.object = obj
+        settings.active_target = len(settings.targets) - 1
+        self.report({"INFO"}, f"Added {len(chosen)} {self.kind.lower()} target(s)")
+        return {"FINISHED"}
+
+
+class EYE_SERVO_OT_target_remove(bpy.types.Operator):
+    """Remove the active target of the active armature"""
+
+    bl_idname = "eye_servo.target_remove"
+    bl_label = "Remove Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    index: bpy.props.IntProperty(name="Index", default=-1, description="Target to remove (-1: the active one)")
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def execute(self, context):
+        settings = active_armature(context).eye_servo
+        index = settings.active_target if self.index < 0 else self.index
+        if not 0 <= index < len(settings.targets):
+            self.report({"ERROR"}, "There is no such target to remove")
+            return {"CANCELLED"}
+        settings.targets.remove(index)
+        settings.active_target = max(0, min(index, len(settings.targets) - 1))
+        return {"FINISHED"}
+
+
+CLASSES = (EYE_SERVO_OT_target_add, EYE_SERVO_OT_target_remove)
