@@ -4,21 +4,55 @@ PYTHON ?= python3.11
 BPY ?= 5.0.1
 VENV ?= .venv
 PY := $(VENV)/bin/python
+EXTENSION_CLI = $(firstword $(wildcard $(VENV)/lib/python3.11/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py))
 
-.PHONY: test bench venv clean
+.PHONY: test test-4.2 test-blender build demo bench venv clean
 
 venv: $(VENV)/.ready
 
-$(VENV)/.ready: requirements.txt Makefile
+$(VENV)/.ready: requirements.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements.txt
 	touch $@
 
+# The whole suite with the bpy wheel (tests/servo: numpy only; tests/blender: headless Blender).
 test: $(VENV)/.ready
 	$(PY) -m pytest
 
+# The same suite with the Blender 4.2 LTS wheel, in its own venv.
+test-4.2:
+	$(MAKE) test BPY=4.2.23 VENV=.venv-4.2
+
+# The extension zip, built and checked by Blender's own extension tool.
+build: $(VENV)/.ready
+	mkdir -p dist
+	$(PY) $(EXTENSION_CLI) validate .
+	$(PY) $(EXTENSION_CLI) build --source-dir . --output-dir dist
+
+# The sample scene: build, bake 120 frames, save the .blend, plot the error, render eye views.
+demo: $(VENV)/.ready
+	$(PY) sample_scenes/demo.py out/demo
+
 bench: $(VENV)/.ready
 	$(PY) bench/core.py
+	$(PY) bench/bake.py
+	$(PY) bench/live.py
 
 clean:
 	rm -rf dist out .pytest_cache
+
+# `make test-blender`: the pytest suite inside a real Blender (its own bpy and Python), by default
+# Debian 13's Blender 4.3 run from a chroot by real-blender (needs root; first call builds it),
+# with a virtual screen (a headless render needs EGL otherwise, which that root lacks).
+# HOME and the Blender user folder are a fresh folder under /tmp, removed afterwards.
+# PYTEST_ARGS (optional) replaces the default `-q tests`; EYE_SERVO_TRIALS sizes the campaign.
+BLENDER ?= ../shared/tools/real-blender --xvfb
+EYE_SERVO_TRIALS ?= 10000
+
+test-blender:
+	home=$$(mktemp -d /tmp/eye-servo-blender.XXXXXX) && \
+	HOME=$$home BLENDER_USER_RESOURCES=$$home/blender EYE_SERVO_TRIALS=$(EYE_SERVO_TRIALS) \
+	REAL_BLENDER_ENV="$$REAL_BLENDER_ENV EYE_SERVO_TRIALS" \
+	$(BLENDER) --background --factory-startup --python-exit-code 1 \
+		--python tests/run_in_blender.py -- $(PYTEST_ARGS); \
+	status=$$?; rm -rf "$$home"; exit $$status

@@ -7,34 +7,7 @@ import pytest
 from bpy_extras.object_utils import world_to_camera_view
 
 from addon.rig.keys import channel_key_state, read_keys
-from rigs import add_test_rig
-
-
-def add_ball(scene, location, name="Ball"):
-    mesh = bpy.data.meshes.new(name)
-    import bmesh
-    bm = bmesh.new()
-    bmesh.ops.create_uvsphere(bm, u_segments=16, v_segments=8, radius=0.1)
-    bm.to_mesh(mesh)
-    bm.free()
-    ball = bpy.data.objects.new(name, mesh)
-    scene.collection.objects.link(ball)
-    ball.location = location
-    return ball
-
-
-def rig_with_ball(scene, ball_location=(0.35, -1.5, 1.9), kind="POINT"):
-    armature, camera = add_test_rig(scene)
-    ball = add_ball(scene, ball_location)
-    bpy.context.view_layer.objects.active = armature
-    armature.select_set(True)
-    bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine")
-    armature.eye_servo.camera = camera
-    ball.select_set(True)
-    bpy.ops.eye_servo.target_add(kind=kind)
-    scene.frame_start, scene.frame_end = 1, 60
-    scene.render.fps = 30
-    return armature, camera, ball
+from rigs import add_ball, add_test_rig, rig_with_ball
 
 
 def view_fraction(scene, camera, obj):

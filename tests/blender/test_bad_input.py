@@ -1,0 +1,99 @@
+"""Bad input: each case is refused with a clear message and changes nothing."""
+
+import bpy
+import pytest
+
+from addon.rig.keys import channel_key_state
+from rigs import add_ball, rig_with_ball
+
+
+def snapshot(armature):
+    pose = {b.name: (tuple(b.rotation_quaternion), tuple(b.rotation_euler), tuple(b.rotation_axis_angle), tuple(b.location))
+            for b in armature.pose.bones}
+    return pose, channel_key_state(armature), len(bpy.data.objects)
+
+
+def refused(operator, words, armature, **kwargs):
+    before = snapshot(armature)
+    with pytest.raises(RuntimeError, match=words):
+        operator(**kwargs)
+    assert snapshot(armature) == before or _same(snapshot(armature), before)
+
+
+def _same(a, b):
+    return a[0] == b[0] and a[2] == b[2] and a[1].keys() == b[1].keys() and all(a[1][k].tobytes() == b[1][k].tobytes() for k in a[1])
+
+
+def test_no_armature(empty_scene):
+    mesh = add_ball(empty_scene, (0, 0, 0))
+    bpy.context.view_layer.objects.active = mesh
+    assert not bpy.ops.eye_servo.bake.poll()
+    assert not bpy.ops.eye_servo.setup.poll()
+
+
+def test_no_camera(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    armature.eye_servo.camera = None
+    refused(bpy.ops.eye_servo.bake, "no eye camera", armature)
+    refused(bpy.ops.eye_servo.step, "no eye camera", armature)
+
+
+def test_camera_not_on_a_chain_bone(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    camera.parent_bone = "hips"
+    refused(bpy.ops.eye_servo.bake, "parented to bone 'hips'", armature)
+    camera.parent = None
+    refused(bpy.ops.eye_servo.bake, "must be parented to a bone", armature)
+
+
+def test_root_not_an_ancestor(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    refused(bpy.ops.eye_servo.setup, "not an ancestor", armature, eye_bone="spine", root_bone="eye")
+    armature.eye_servo.root_bone = "eye"
+    armature.eye_servo.eye_bone = "eye"
+    armature.eye_servo.root_bone = "neckless"
+    refused(bpy.ops.eye_servo.bake, "no bone named 'neckless'", armature)
+
+
+def test_target_deleted(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    bpy.data.objects.remove(ball)
+    refused(bpy.ops.eye_servo.bake, "no object", armature)
+
+
+def test_target_behind_the_eye(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    ball.location = (0.0, 3.0, 1.6)             # behind the head
+    refused(bpy.ops.eye_servo.bake, "behind the eye", armature)
+
+
+def test_target_on_the_camera_centre(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    bpy.context.view_layer.update()
+    ball.location = camera.matrix_world.translation
+    refused(bpy.ops.eye_servo.bake, "behind the eye or on the eye", armature)
+
+
+@pytest.mark.parametrize("kind", ["IK", "COPY_ROTATION", "DAMPED_TRACK"])
+def test_bone_driven_by_another_constraint(empty_scene, kind):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    constraint = armature.pose.bones["neck"].constraints.new(kind)
+    refused(bpy.ops.eye_servo.bake, "bone 'neck' has a", armature)
+
+
+def test_limit_rotation_min_above_max(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    limit = armature.pose.bones["neck"].constraints[0]
+    limit.min_x, limit.max_x = 0.5, -0.5
+    refused(bpy.ops.eye_servo.bake, "min .* above max", armature)
+
+
+def test_no_target_and_empty_range(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    refused(bpy.ops.eye_servo.bake, "range is empty", armature, frame_start=10, frame_end=5)
+    armature.eye_servo.targets.clear()
+    refused(bpy.ops.eye_servo.bake, "no enabled target", armature)
+    bpy.context.view_layer.objects.active = armature
+    for o in bpy.context.selected_objects:
+        o.select_set(False)
+    refused(bpy.ops.eye_servo.target_add, "Select the objects", armature)

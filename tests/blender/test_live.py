@@ -1,0 +1,78 @@
+"""The frame-change handler: playback servoes, jumps re-read without integrating, errors go
+to the rig's status and never raise; registering twice leaves nothing behind."""
+
+import bpy
+import numpy as np
+
+from addon.rig.keys import read_keys
+from rigs import rig_with_ball
+from test_bake import view_fraction
+
+
+def pose_of(armature):
+    return np.array([v for b in armature.pose.bones for v in (*b.rotation_quaternion, *b.rotation_euler, *b.rotation_axis_angle)])
+
+
+def test_playback_servoes_and_jumps_only_reread(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    armature.eye_servo.live = True
+    scene.frame_set(1)
+    rest = pose_of(armature)
+    start_error = np.linalg.norm(view_fraction(scene, camera, ball) - 0.5)
+    for frame in range(2, 61):              # 59 steps of (1 - gain dt) = 0.9: 0.2 % of the error left
+        scene.frame_set(frame)
+    assert not np.allclose(pose_of(armature), rest)
+    assert np.linalg.norm(view_fraction(scene, camera, ball) - 0.5) < 0.01 * start_error
+    assert armature.eye_servo.status == ""
+    assert armature.eye_servo.error_norm < 1e-2
+    held = pose_of(armature)
+    scene.frame_set(90)                       # a jump: read the pose there, do not integrate
+    np.testing.assert_array_equal(pose_of(armature), held)
+    scene.frame_set(10)                       # scrubbing back: the same
+    np.testing.assert_array_equal(pose_of(armature), held)
+    scene.frame_set(11)                       # playing on from there integrates again
+    assert not np.array_equal(pose_of(armature), held) or armature.eye_servo.error_norm < 1e-9
+
+
+def test_record_keys_each_played_frame(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    settings = armature.eye_servo
+    settings.live = settings.record = True
+    for frame in range(1, 21):
+        scene.frame_set(frame)
+    frames, _ = read_keys(armature, 'pose.bones["eye"].rotation_axis_angle', 0)
+    assert list(frames) == list(range(2, 21))
+    frames, errors = read_keys(armature, '["eye_servo_error"]', 0)
+    assert list(frames) == list(range(2, 21)) and errors[-1] < errors[0]
+
+
+def test_handler_errors_go_to_the_status_once_and_never_raise(empty_scene, capsys):
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    armature.eye_servo.live = True
+    ball.location = (0.0, 3.0, 1.6)           # behind the head
+    for frame in range(1, 6):
+        scene.frame_set(frame)                # must not raise
+    assert "behind the eye" in armature.eye_servo.status
+    printed = capsys.readouterr().out
+    assert printed.count("behind the eye") == 1
+    ball.location = (0.3, -1.5, 1.9)
+    scene.frame_set(6)
+    assert armature.eye_servo.status == ""
+
+
+def test_register_twice_leaves_nothing_behind(addon):
+    frame_handlers = len(bpy.app.handlers.frame_change_post)
+    load_handlers = len(bpy.app.handlers.load_post)
+    for _ in range(2):
+        addon.unregister()
+        assert not hasattr(bpy.types.Object, "eye_servo")
+        assert not hasattr(bpy.types, "EYE_SERVO_OT_bake") and not hasattr(bpy.types, "EYE_SERVO_PT_rig")
+        assert len(bpy.app.handlers.frame_change_post) == frame_handlers - 1
+        assert len(bpy.app.handlers.load_post) == load_handlers - 1
+        addon.register()
+        assert hasattr(bpy.types.Object, "eye_servo") and hasattr(bpy.ops.eye_servo, "bake")
+        assert len(bpy.app.handlers.frame_change_post) == frame_handlers
+        assert len(bpy.app.handlers.load_post) == load_handlers
