@@ -22,6 +22,7 @@ class LiveRig:
 
     def __init__(self, session, state, frame, signature):
         self.session = session
+        self.use_model = session.model_blocker() is None
         self.state = state
         self.frame = frame
         self.signature = signature
@@ -98,7 +99,7 @@ def servo_live_rig(armature, scene, depsgraph):
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return
     session = entry.session
-    use_model = session.model_blocker() is None
+    use_model = entry.use_model
     if not use_model:
         entry.state.write()
         depsgraph.update()

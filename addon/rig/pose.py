@@ -130,9 +130,35 @@ class ChainState:
         return out
 
     def write(self):
-        """Set the chain's pose channels to this state."""
+        """Set the chain's pose channels to this state.
+
+        One ``foreach_get``/``foreach_set`` per channel kind for the whole pose: every single
+        RNA write would tag the armature for re-evaluation again.
+        """
         pose = self.chain.armature.pose.bones
-        for (path, values), name, mode in zip(self.channels(), self.chain.bones, self.chain.rotation_modes):
-            setattr(pose[name], rotation_data_path(mode), values)
+        channels = self.channels()
+        slots = _pose_indices(self.chain)
+        by_path = {}
+        for (path, values), index, mode in zip(channels, slots, self.chain.rotation_modes):
+            by_path.setdefault(rotation_data_path(mode), []).append((index, values))
         if len(self._location_axes):
-            pose[self.chain.bones[0]].location = self.location
+            by_path.setdefault("location", []).append((slots[0], tuple(self.location)))
+        for attribute, entries in by_path.items():
+            width = len(entries[0][1])
+            buffer = np.empty(len(pose) * width)
+            pose.foreach_get(attribute, buffer)
+            buffer = buffer.reshape(-1, width)
+            for index, values in entries:
+                buffer[index] = values
+            pose.foreach_set(attribute, buffer.ravel())
+        self.chain.armature.update_tag()      # foreach_set does not tag the armature itself
+
+
+def _pose_indices(chain):
+    """Indices of the chain bones in ``armature.pose.bones`` (cached on the chain)."""
+    found = getattr(chain, "_pose_indices", None)
+    if found is None:
+        bones = chain.armature.pose.bones
+        found = [bones.find(name) for name in chain.bones]
+        chain._pose_indices = found
+    return found
