@@ -1,7 +1,5 @@
 """Rig operators: set up the eye camera and chain; one servo step."""
 
-import math
-
 import bpy
 from mathutils import Matrix
 
@@ -12,7 +10,13 @@ from .common import active_armature, armature_poll
 
 
 def _make_eye_camera(context, armature, bone_name):
-    """A camera on the eye bone's tail looking along the bone's +Y axis, the bone's +Z up."""
+    """A camera at the middle of the eye bone, looking where the character faces.
+
+    At rest it looks along the armature's -Y (Blender's front view looks at the character's
+    face) with the armature's +Z up, whichever way the bone points (an eye bone points
+    forward, a head bone up); then it follows the bone.
+    """
+    bone = armature.data.bones[bone_name]
     data = bpy.data.cameras.new(f"{armature.name} Eye")
     data.lens = 35.0
     data.clip_start = 0.01
@@ -23,9 +27,14 @@ def _make_eye_camera(context, armature, bone_name):
     camera.parent_type = "BONE"
     camera.parent_bone = bone_name
     camera.matrix_parent_inverse = Matrix.Identity(4)
-    camera.location = (0.0, 0.0, 0.0)
-    camera.rotation_mode = "XYZ"
-    camera.rotation_euler = (math.radians(90.0), 0.0, 0.0)   # camera -Z -> bone +Y, camera +Y -> bone +Z
+    # Armature-space rest orientation of the camera (columns: its x, y, z axes): the
+    # character's right (-X), up (+Z), and +Y, since a camera looks down its own -Z.
+    rest = Matrix(((-1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)))
+    middle = (bone.head_local + bone.tail_local) / 2.0
+    camera_rest = Matrix.Translation(middle) @ rest.to_4x4()
+    # a bone child sits in the frame of the bone's tail (rest: matrix_local moved along Y by the length)
+    tail_frame = bone.matrix_local @ Matrix.Translation((0.0, bone.length, 0.0))
+    camera.matrix_basis = tail_frame.inverted() @ camera_rest
     return camera
 
 

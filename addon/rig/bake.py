@@ -19,9 +19,12 @@ from .session import RigSession, frame_time_step
 
 
 class Bake:
-    """A bake in progress: ``begin``, then ``advance`` until ``done``, then ``finish`` (or ``cancel``)."""
+    """A bake in progress: ``advance`` until ``done``, then ``finish`` (or ``cancel``).
 
-    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of):
+    ``exact`` takes the depsgraph path even where the chain's own kinematics would do.
+    """
+
+    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False):
         if frame_end < frame_start:
             raise RigError(f"the bake range is empty (start {frame_start} is after end {frame_end})")
         self.scene = scene
@@ -30,7 +33,7 @@ class Bake:
         self.session = RigSession(armature, scene)
         self.frames = list(range(frame_start, frame_end + 1))
         self.original_frame = scene.frame_current
-        self.blocker = self.session.model_blocker()
+        self.blocker = "asked for the exact path" if exact else self.session.model_blocker()
         self.dt = frame_time_step(scene) / max(1, scene.frame_step)
         self.position = 0
         self.channel_rows = []

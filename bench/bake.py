@@ -1,0 +1,334 @@
+"""Benchmark of Bake Gaze against Blender's own alternative (not a test): prints one line.
+
+    bake frames=250 ours_s=1.234 native_s=2.345 ratio=0.526
+
+* ours: the wall time of ``bpy.ops.eye_servo.bake(frame_start=1, frame_end=250)`` on the
+  sample scene of ``sample_scenes/demo.py`` (9-DoF humanoid, eye camera, a POINT target on
+  the ball), the ball keyed at 1, 40, 120 and 250 so it moves over the whole range.
+* native: what an animator would do today without the add-on on the same scene: Damped
+  Track constraints on the chain bones, then Bake Action (``nla.bake``, visual keying) of
+  those bones over the same frames.
+
+Each side runs on its own fresh scene (factory settings, rebuilt), best of 3 runs. Extra
+lines start with ``#``: Blender's version, whether our bake used its own kinematics (the
+model path) or the depsgraph, the operator's report. Target (the issue): ratio <= 0.35.
+With ``--profile`` it also prints (as ``#`` lines) a cProfile of one of our bakes.
+
+    .venv/bin/python bench/bake.py [--profile]
+"""
+
+import contextlib
+import os
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+import bpy  # noqa: E402
+
+FRAMES = (1, 250)
+RUNS = 3
+#: The ball's keys: still 1-40, to BALL_END by 120 (as the demo), then to BALL_LAST by 250.
+BALL_LAST = (-0.5, -1.6, 1.45)
+
+#: Native rig: Damped Track (TRACK_Y, the bone's Y axis toward the ball) on the chain bones
+#: that have free rotation axes: abdomen, spine, neck and eye (the head is locked, the servo
+#: keys it but never moves it). The eye's Y axis points forward, so it aims at the ball; the
+#: abdomen, spine and neck point up, so full influence would lay the torso down toward the
+#: ball: an animator gives them a small influence (a lean toward the target), the usual
+#: distributed look-at. Influences change the pose, not the cost of the evaluation.
+NATIVE_TRACK = (("abdomen", 0.1), ("spine", 0.1), ("neck", 0.25), ("eye", 1.0))
+
+
+@contextlib.contextmanager
+def captured_stdout():
+    """Collect what is printed on file descriptor 1 (Python and Blender's C code) into a list of lines."""
+    lines = []
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 1)
+        try:
+            yield lines
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(sink.read().decode("utf-8", "replace").splitlines())
+
+
+class Built:
+    def __init__(self, scene, armature, ball, camera):
+        self.scene, self.armature, self.ball, self.camera = scene, armature, ball, camera
+
+
+def build_scene(servo=True):
+    """A fresh sample scene over FRAMES; ``servo``: the eye and a point target set up as the demo does,
+    else Damped Track constraints on the chain (``NATIVE_TRACK``) and no servo."""
+    from sample_scenes.addon_loader import load_addon
+    from sample_scenes.humanoid import BALL_END, BALL_START, add_eye_camera, animate_ball, build_tracking_scene
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    load_addon()
+    built = build_tracking_scene()
+    scene, armature, ball = built.scene, built.armature, built.ball
+    animate_ball(ball, [(1, BALL_START), (40, BALL_START), (120, BALL_END), (FRAMES[1], BALL_LAST)])
+    scene.frame_start, scene.frame_end = FRAMES
+    camera = add_eye_camera(armature)
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = armature
+    if servo:
+        armature.eye_servo.camera = camera
+        bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="abdomen")
+        ball.select_set(True)
+        bpy.ops.eye_servo.target_add(kind="POINT")
+        ball.select_set(False)
+        armature.eye_servo.feedforward = True
+    else:
+        for name, influence in NATIVE_TRACK:
+            constraint = armature.pose.bones[name].constraints.new("DAMPED_TRACK")
+            constraint.name = "Look at ball"
+            constraint.target = ball
+            constraint.track_axis = "TRACK_Y"
+            constraint.influence = influence
+    scene.frame_set(FRAMES[0])
+    return Built(scene, armature, ball, camera)
+
+
+def select_bones(armature, names):
+    """Select exactly ``names`` among the armature's pose bones (5.0: PoseBone.select, 4.2: Bone.select)."""
+    for pose_bone in armature.pose.bones:
+        chosen = pose_bone.name in names
+        if hasattr(pose_bone, "select"):
+            pose_bone.select = chosen
+        else:
+            pose_bone.bone.select = chosen
+
+
+def pose_mode_override(built):
+    scene, armature = built.scene, built.armature
+    return bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0], active_object=armature,
+                                     object=armature, selected_objects=[armature])
+
+
+def enter_pose_mode(built):
+    armature = built.armature
+    armature.select_set(True)
+    bpy.context.view_layer.objects.active = armature
+    with pose_mode_override(built):
+        bpy.ops.object.mode_set(mode="POSE")
+    select_bones(armature, {name for name, _ in NATIVE_TRACK})
+
+
+def native_bake(built):
+    with pose_mode_override(built):
+        return bpy.ops.nla.bake(frame_start=FRAMES[0], frame_end=FRAMES[1], only_selected=True, visual_keying=True,
+                                clear_constraints=False, bake_types={"POSE"})
+
+
+def ours_bake():
+    return bpy.ops.eye_servo.bake(frame_start=FRAMES[0], frame_end=FRAMES[1])
+
+
+def time_ours():
+    """(seconds, printed lines, Bake blocker) of one bake on a fresh scene."""
+    with captured_stdout() as lines:
+        built = build_scene(servo=True)
+        from eye_servo.addon.rig.bake import Bake    # the add-on's own modules, as the operator uses them
+        probe = Bake(built.scene, built.armature, FRAMES[0], FRAMES[1], bpy.context.evaluated_depsgraph_get)
+        blocker = probe.blocker
+        probe.cancel()
+        started = time.perf_counter()
+        result = ours_bake()
+        elapsed = time.perf_counter() - started
+    if result != {"FINISHED"}:
+        raise SystemExit(f"eye_servo.bake returned {result}: {lines}")
+    return elapsed, lines, blocker, built
+
+
+def time_native():
+    with captured_stdout() as lines:
+        built = build_scene(servo=False)
+        enter_pose_mode(built)
+        started = time.perf_counter()
+        result = native_bake(built)
+        elapsed = time.perf_counter() - started
+    if result != {"FINISHED"}:
+        raise SystemExit(f"nla.bake returned {result}: {lines}")
+    return elapsed, lines, built
+
+
+def keyed_error(armature):
+    """The image error the bake keyed: at frame 1, at 40 and the largest while the ball moves."""
+    from eye_servo.addon.rig.keys import read_keys
+    frames, norms = read_keys(armature, '["eye_servo_error"]', 0)
+    moving = [abs(v) for f, v in zip(frames, norms) if f > 40]
+    at = dict(zip(frames, norms))
+    return f"frame 1 {at.get(1.0, float('nan')):.4f}, frame 40 {at.get(40.0, float('nan')):.2e}, max 41-250 {max(moving):.2e}"
+
+
+def fcurve_count(obj):
+    from sample_scenes.humanoid import _fcurves
+    return len(_fcurves(obj))
+
+
+class Breakdown:
+    """Inclusive wall time and call count of chosen add-on functions, by wrapping them in place.
+
+    ``targets`` are (module name, dotted attribute) pairs, e.g.
+    ``("eye_servo.addon.rig.session", "RigSession.step")``; the operators use the add-on
+    as the package ``eye_servo`` (``sample_scenes.addon_loader``), so that is what is wrapped.
+    Times are inclusive (a caller's time contains its callees').
+    """
+
+    def __init__(self, targets):
+        import importlib
+        self.totals = {}
+        self._undo = []
+        for module_name, dotted in targets:
+            owner = importlib.import_module(module_name)
+            *path, name = dotted.split(".")
+            for part in path:
+                owner = getattr(owner, part)
+            original = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
+            label = dotted if "." in dotted else f"{module_name.rsplit('.', 1)[-1]}.{dotted}"
+            self.totals[label] = [0.0, 0]
+            if isinstance(original, (classmethod, staticmethod)):
+                wrapped = type(original)(self._wrap(original.__func__, self.totals[label]))
+            else:
+                wrapped = self._wrap(original, self.totals[label])
+            setattr(owner, name, wrapped)
+            self._undo.append((owner, name, original))
+
+    @staticmethod
+    def _wrap(function, total):
+        clock = time.perf_counter
+
+        def timed(*args, **kwargs):
+            started = clock()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                total[0] += clock() - started
+                total[1] += 1
+        return timed
+
+    def restore(self):
+        for owner, name, original in reversed(self._undo):
+            setattr(owner, name, original)
+        self._undo.clear()
+
+    def lines(self, frames, title):
+        out = [f"# --- {title}: inclusive time per frame ({frames} frames) ---"]
+        for label, (seconds, calls) in sorted(self.totals.items(), key=lambda kv: -kv[1][0]):
+            if calls:
+                out.append(f"#   {label:<34} {1e6 * seconds / frames:9.1f} us/frame  "
+                           f"{calls / frames:5.2f} calls/frame  {1e6 * seconds / calls:8.1f} us/call")
+        return out
+
+
+#: What a bake (and the live handler) spends its time in.
+RIG = "eye_servo.addon.rig"
+BREAKDOWN_TARGETS = [
+    (f"{RIG}.bake", "Bake.advance"), (f"{RIG}.bake", "Bake._measure_after"), (f"{RIG}.bake", "Bake.finish"),
+    (f"{RIG}.live", "on_frame_change"), (f"{RIG}.live", "servo_live_rig"), (f"{RIG}.live", "settings_signature"),
+    (f"{RIG}.session", "RigSession.step"), (f"{RIG}.session", "RigSession.model_blocker"),
+    (f"{RIG}.session", "evaluated_chain"), (f"{RIG}.session", "read_tasks"), (f"{RIG}.session", "servo_step"),
+    (f"{RIG}.session", "chain_jacobian"), (f"{RIG}.kinematics", "ChainModel.jacobian"),
+    (f"{RIG}.kinematics", "ChainModel.pose_matrices"), (f"{RIG}.kinematics", "joint_axes"),
+    (f"{RIG}.kinematics", "camera_jacobian"),
+    (f"{RIG}.pose", "ChainState.write"), (f"{RIG}.pose", "ChainState.channels"), (f"{RIG}.pose", "ChainState.read"),
+    (f"{RIG}.bake", "replace_keys"), (f"{RIG}.bake", "write_error_properties"), (f"{RIG}.live", "replace_keys"),
+]
+
+
+def frame_set_alone(built, frames):
+    """Seconds per scene.frame_set over ``frames`` with no live rig (what any frame change costs)."""
+    scene = built.scene
+    started = time.perf_counter()
+    for frame in frames:
+        scene.frame_set(frame)
+    return (time.perf_counter() - started) / len(frames)
+
+
+def breakdown_ours():
+    """'#' lines: where one of our bakes spends its time, per frame."""
+    frames = FRAMES[1] - FRAMES[0] + 1
+    with captured_stdout():
+        built = build_scene(servo=True)
+        per_frame_set = frame_set_alone(built, range(FRAMES[0], FRAMES[1] + 1))
+        built.scene.frame_set(FRAMES[0])
+        breakdown = Breakdown(BREAKDOWN_TARGETS)
+        try:
+            started = time.perf_counter()
+            ours_bake()
+            total = time.perf_counter() - started
+        finally:
+            breakdown.restore()
+    out = breakdown.lines(frames, "ours, one bake (wrapped functions)")
+    out.append(f"#   whole operator                     {1e6 * total / frames:9.1f} us/frame (with the wrappers)")
+    out.append(f"#   scene.frame_set alone (no servo)   {1e6 * per_frame_set:9.1f} us/frame (same scene, servo idle)")
+    return out
+
+
+def profile_ours(limit=30):
+    """cProfile of one of our bakes, as '#' lines (sorted by tottime, then cumtime)."""
+    import cProfile
+    import io
+    import pstats
+    with captured_stdout():
+        build_scene(servo=True)
+        profiler = cProfile.Profile()
+        profiler.enable()
+        ours_bake()
+        profiler.disable()
+    for key in ("tottime", "cumulative"):
+        text = io.StringIO()
+        pstats.Stats(profiler, stream=text).strip_dirs().sort_stats(key).print_stats(limit)
+        print(f"# --- profile of one bake, sorted by {key} ---")
+        for line in text.getvalue().splitlines():
+            if line.strip():
+                print("# " + line)
+
+
+def main():
+    ours_times, native_times = [], []
+    report = blocker = None
+    ours_curves = native_curves = 0
+    for _ in range(RUNS):
+        elapsed, lines, blocker, built = time_ours()
+        ours_times.append(elapsed)
+        report = next((line for line in lines if "Baked" in line), report)
+        ours_curves = fcurve_count(built.armature)
+        ours_errors = keyed_error(built.armature)
+    for _ in range(RUNS):
+        elapsed, lines, built = time_native()
+        native_times.append(elapsed)
+        native_curves = fcurve_count(built.armature)
+    ours, native = min(ours_times), min(native_times)
+    frames = FRAMES[1] - FRAMES[0] + 1
+    print(f"bake frames={frames} ours_s={ours:.3f} native_s={native:.3f} ratio={ours / native:.3f}")
+    print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}")
+    print(f"# ours: own kinematics (model path) = {blocker is None}"
+          + ("" if blocker is None else f" (depsgraph: {blocker})"))
+    print(f"# ours: operator report: {report.strip() if report else '(none printed)'}")
+    print("# ours runs (s): " + ", ".join(f"{t:.3f}" for t in ours_times)
+          + f"; {1000 * ours / frames:.2f} ms/frame; {ours_curves} F-Curves on the armature")
+    print(f"# ours: keyed image error {ours_errors} (the bake did servo)")
+    print("# native runs (s): " + ", ".join(f"{t:.3f}" for t in native_times)
+          + f"; {1000 * native / frames:.2f} ms/frame; {native_curves} F-Curves on the armature")
+    print("# native: Damped Track TRACK_Y on " + ", ".join(f"{n} ({i:g})" for n, i in NATIVE_TRACK)
+          + "; nla.bake visual keying, those bones selected, all channel types")
+    print("# target: ratio <= 0.35")
+    if "--profile" in sys.argv[1:]:
+        for line in breakdown_ours():
+            print(line)
+        profile_ours()
+
+
+if __name__ == "__main__":
+    main()
