@@ -26,10 +26,6 @@ LIMIT_METHODS = [
 ]
 
 
-def _camera_poll(self, obj):
-    return obj.type == "CAMERA"
-
-
 class EyeServoTarget(bpy.types.PropertyGroup):
     """One visual target: what to see (an object, as a feature) and where (desired image position)."""
 
@@ -54,7 +50,9 @@ class EyeServoTarget(bpy.types.PropertyGroup):
 class EyeServoRig(bpy.types.PropertyGroup):
     """The Eye Servo settings of one armature."""
 
-    camera: PointerProperty(name="Eye Camera", type=bpy.types.Object, poll=_camera_poll,
+    # No ``poll`` callback here: the bpy 4.2 module crashes at exit with one (the rig layer
+    # checks that the object is a camera instead).
+    camera: PointerProperty(name="Eye Camera", type=bpy.types.Object,
                             description="The camera parented to the eye bone: what the character sees")
     root_bone: StringProperty(name="Root Bone", description="First bone of the servoed chain (e.g. the abdomen)")
     eye_bone: StringProperty(name="Eye Bone", description="Bone that carries the eye camera; last bone of the chain")

@@ -312,7 +312,8 @@ def main():
     ours, native = min(ours_times), min(native_times)
     frames = FRAMES[1] - FRAMES[0] + 1
     print(f"bake frames={frames} ours_s={ours:.3f} native_s={native:.3f} ratio={ours / native:.3f}")
-    print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}")
+    print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"# ours: own kinematics (model path) = {blocker is None}"
           + ("" if blocker is None else f" (depsgraph: {blocker})"))
     print(f"# ours: operator report: {report.strip() if report else '(none printed)'}")

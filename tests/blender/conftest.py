@@ -41,3 +41,25 @@ def addon():
     module.register()
     yield module
     module.unregister()
+
+
+# The bpy 4.2 module (PyPI wheel) crashes when Python exits if some classes were ever
+# registered (Rigify's, or a PointerProperty with a poll callback), after every test has run
+# and been reported. Leave at once with pytest's own exit status instead of going through
+# that teardown; Blender 4.3+ and real Blender binaries exit normally.
+_EXIT_STATUS = {}
+
+
+def _exit_crashes():
+    return not bpy.app.binary_path and bpy.app.version < (4, 3, 0)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS["status"] = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    if _exit_crashes() and "status" in _EXIT_STATUS:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT_STATUS["status"])

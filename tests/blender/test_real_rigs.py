@@ -12,9 +12,16 @@ from addon.rig.keys import channel_key_state
 from rigs import add_ball, rig_with_ball
 
 
-def test_rigify_metarig_centres_the_ball(empty_scene):
-    scene = empty_scene
+@pytest.fixture
+def rigify():
+    """Blender's bundled Rigify, enabled for one test (the bpy 4.2 module crashes at exit if it is left on)."""
     addon_utils.enable("rigify", default_set=True)
+    yield
+    addon_utils.disable("rigify", default_set=True)
+
+
+def test_rigify_metarig_centres_the_ball(empty_scene, rigify):
+    scene = empty_scene
     bpy.ops.object.armature_human_metarig_add()
     metarig = bpy.context.active_object
     assert metarig.pose.bones["spine.006"].rotation_mode == "QUATERNION"
