@@ -17,9 +17,11 @@ def register():
     _register_classes()
     properties.register()
     handlers.register()
+    panels.register()
 
 
 def unregister():
+    panels.unregister()
     handlers.unregister()
     properties.unregister()
     _unregister_classes()

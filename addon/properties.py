@@ -82,6 +82,12 @@ class EyeServoRig(bpy.types.PropertyGroup):
                        description="Servo this rig while the timeline plays (frame-change handler)")
     record: BoolProperty(name="Record", default=False,
                          description="While live, key the chain every frame")
+    show_overlay: BoolProperty(name="Overlay", default=True,
+                               description="Draw the desired (red) and current (green) features when looking through the eye camera")
+    use_scene_range: BoolProperty(name="Scene Range", default=True,
+                                  description="Bake and clear over the scene's frame range")
+    bake_start: IntProperty(name="Start", default=1, description="First frame to bake when not using the scene range")
+    bake_end: IntProperty(name="End", default=250, description="Last frame to bake when not using the scene range")
     targets: CollectionProperty(type=EyeServoTarget)
     active_target: IntProperty(name="Active Target", default=0, min=0)
     status: StringProperty(name="Status", description="The last problem found, in plain words (empty when all is well)")

@@ -65,4 +65,29 @@ class EYE_SERVO_OT_target_remove(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (EYE_SERVO_OT_target_add, EYE_SERVO_OT_target_remove)
+class EYE_SERVO_OT_target_move(bpy.types.Operator):
+    """Move the active target up or down the list"""
+
+    bl_idname = "eye_servo.target_move"
+    bl_label = "Move Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    direction: bpy.props.EnumProperty(name="Direction", items=[("UP", "Up", "Move up"), ("DOWN", "Down", "Move down")],
+                                      description="Which way to move the active target")
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def execute(self, context):
+        settings = active_armature(context).eye_servo
+        index = settings.active_target
+        other = index - 1 if self.direction == "UP" else index + 1
+        if not (0 <= index < len(settings.targets) and 0 <= other < len(settings.targets)):
+            return {"CANCELLED"}
+        settings.targets.move(index, other)
+        settings.active_target = other
+        return {"FINISHED"}
+
+
+CLASSES = (EYE_SERVO_OT_target_add, EYE_SERVO_OT_target_remove, EYE_SERVO_OT_target_move)

@@ -1,5 +1,13 @@
-"""The sidebar panels (View3D > Sidebar > Eye Servo)."""
+"""The sidebar panels (View3D > Sidebar > Eye Servo) and the eye-view overlay."""
 
-from . import rig
+from . import control, overlay, rig, targets
 
-CLASSES = rig.CLASSES
+CLASSES = rig.CLASSES + targets.CLASSES + control.CLASSES
+
+
+def register():
+    overlay.register()
+
+
+def unregister():
+    overlay.unregister()

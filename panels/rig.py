@@ -1,50 +1,105 @@
-"""The Eye Servo sidebar tab: rig, targets, control and bake (thin: operators do the work)."""
+"""Rig and Status panels: the armature, its eye camera, the chain root -> eye with each DoF,
+its weight and how close it is to its limits; the image error and the last problem."""
+
+import numpy as np
 
 import bpy
 
+from ..addon.rig.chain import build_chain
+from ..addon.rig.errors import RigError
+from ..addon.rig.pose import ChainState
+from .base import EyeServoPanel
 
-class EYE_SERVO_PT_rig(bpy.types.Panel):
+
+def limit_factor(q, lower, upper):
+    """Where q sits in [lower, upper] (0..1), or None for an unlimited axis."""
+    if not (np.isfinite(lower) and np.isfinite(upper)) or upper <= lower:
+        return None
+    return float(min(1.0, max(0.0, (q - lower) / (upper - lower))))
+
+
+class EYE_SERVO_PT_rig(EyeServoPanel, bpy.types.Panel):
     bl_label = "Eye Servo"
     bl_idname = "EYE_SERVO_PT_rig"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Eye Servo"
 
-    def draw(self, context):
+    def draw_rig(self, context, armature, settings):
         layout = self.layout
-        obj = context.active_object
-        if obj is None or obj.type != "ARMATURE" or getattr(obj, "eye_servo", None) is None:
-            layout.label(text="Select an armature", icon="INFO")
+        layout.label(text=armature.name, icon="ARMATURE_DATA")
+        row = layout.row(align=True)
+        row.prop(settings, "camera")
+        layout.prop_search(settings, "root_bone", armature.data, "bones")
+        layout.prop_search(settings, "eye_bone", armature.data, "bones")
+        op = layout.operator("eye_servo.setup", icon="CAMERA_DATA",
+                             text="Set Up Eye" if settings.camera is None else "Update Chain")
+        op.eye_bone = settings.eye_bone
+        op.root_bone = settings.root_bone
+
+
+class EYE_SERVO_PT_chain(EyeServoPanel, bpy.types.Panel):
+    bl_label = "Chain"
+    bl_idname = "EYE_SERVO_PT_chain"
+    bl_parent_id = "EYE_SERVO_PT_rig"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_rig(self, context, armature, settings):
+        layout = self.layout
+        if settings.camera is None:
+            layout.label(text="No eye camera yet: Set Up Eye", icon="INFO")
             return
-        settings = obj.eye_servo
-        col = layout.column()
-        col.prop(settings, "camera")
-        col.prop_search(settings, "root_bone", obj.data, "bones")
-        col.prop_search(settings, "eye_bone", obj.data, "bones")
-        col.operator("eye_servo.setup", icon="CAMERA_DATA")
-        box = layout.box()
-        box.label(text="Targets")
-        for target in settings.targets:
-            row = box.row(align=True)
-            row.prop(target, "enabled", text="")
-            row.prop(target, "kind", text="")
-            row.prop(target, "object", text="")
-        row = box.row(align=True)
-        row.operator("eye_servo.target_add", icon="ADD")
-        row.operator("eye_servo.target_remove", icon="REMOVE")
-        col = layout.column()
-        col.prop(settings, "gain")
-        col.prop(settings, "limit_method")
-        col.prop(settings, "feedforward")
-        row = col.row(align=True)
-        row.prop(settings, "live", toggle=True)
-        row.prop(settings, "record", toggle=True)
-        row = col.row(align=True)
-        row.operator("eye_servo.bake", icon="REC")
-        row.operator("eye_servo.clear", icon="X")
-        col.label(text=f"Image error: {settings.error_norm:.4f}")
+        try:
+            chain = build_chain(armature, settings)
+        except RigError as exc:
+            layout.label(text=str(exc), icon="ERROR")
+            return
+        q = ChainState.read(chain).q
+        col = layout.column(align=True)
+        for i, dof in enumerate(chain.dofs):
+            row = col.row(align=True)
+            row.label(text=dof.label(chain))
+            row.label(text=f"w {chain.weights[i]:.2f}")
+            factor = limit_factor(q[i], chain.lower[i], chain.upper[i])
+            if factor is None:
+                row.label(text="no limit")
+            else:
+                row.progress(factor=factor, type="BAR", text=f"{np.degrees(q[i]):.0f} deg" if dof.kind == "ROTATION" else f"{q[i]:.2f} m")
+
+
+class EYE_SERVO_PT_status(EyeServoPanel, bpy.types.Panel):
+    bl_label = "Status"
+    bl_idname = "EYE_SERVO_PT_status"
+    bl_order = 10
+
+    def draw_rig(self, context, armature, settings):
+        layout = self.layout
+        layout.label(text=f"Image error: {settings.error_norm:.5f}")
+        near = []
+        if settings.camera is not None:
+            try:
+                chain = build_chain(armature, settings)
+                q = ChainState.read(chain).q
+                for i, dof in enumerate(chain.dofs):
+                    factor = limit_factor(q[i], chain.lower[i], chain.upper[i])
+                    if factor is not None and (factor < settings.rho or factor > 1.0 - settings.rho):
+                        near.append(dof.label(chain))
+            except RigError:
+                pass
+        layout.label(text="Near a limit: " + (", ".join(near) if near else "none"),
+                     icon="ERROR" if near else "CHECKMARK")
         if settings.status:
-            col.label(text=settings.status, icon="ERROR")
+            box = layout.box()
+            for number, line in enumerate(_wrap(settings.status, 40)):
+                box.label(text=line, icon="ERROR" if number == 0 else "BLANK1")
 
 
-CLASSES = (EYE_SERVO_PT_rig,)
+def _wrap(text, width):
+    words, lines, line = text.split(), [], ""
+    for word in words:
+        if len(line) + len(word) + 1 > width and line:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}".strip()
+    return lines + [line] if line else lines
+
+
+CLASSES = (EYE_SERVO_PT_rig, EYE_SERVO_PT_chain, EYE_SERVO_PT_status)

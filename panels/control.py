@@ -1,0 +1,65 @@
+"""Control and Bake panels: the law's parameters, live and record; the bake range and buttons."""
+
+import bpy
+
+from .base import EyeServoPanel
+
+
+class EYE_SERVO_PT_control(EyeServoPanel, bpy.types.Panel):
+    bl_label = "Control"
+    bl_idname = "EYE_SERVO_PT_control"
+    bl_order = 2
+
+    def draw_rig(self, context, armature, settings):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        col = layout.column()
+        col.prop(settings, "gain")
+        col.prop(settings, "limit_method")
+        sub = col.column(align=True)
+        sub.active = settings.limit_method != "NONE"
+        sub.prop(settings, "rho")
+        if settings.limit_method == "REDUNDANCY":
+            sub.prop(settings, "rho1")
+        col.prop(settings, "feedforward")
+        col.prop(settings, "use_root_translation")
+        if settings.use_root_translation:
+            col.prop(settings, "walk_speed")
+        sub = col.column(align=True)
+        sub.prop(settings, "eye_weight")
+        sub.prop(settings, "body_weight")
+        sub = col.column(align=True)
+        sub.prop(settings, "eye_speed")
+        sub.prop(settings, "body_speed")
+        col.prop(settings, "show_overlay")
+        row = layout.row(align=True)
+        row.prop(settings, "live", toggle=True, icon="PLAY")
+        row.prop(settings, "record", toggle=True, icon="REC")
+
+
+class EYE_SERVO_PT_bake(EyeServoPanel, bpy.types.Panel):
+    bl_label = "Bake"
+    bl_idname = "EYE_SERVO_PT_bake"
+    bl_order = 3
+
+    def draw_rig(self, context, armature, settings):
+        layout = self.layout
+        scene = context.scene
+        layout.prop(settings, "use_scene_range")
+        if settings.use_scene_range:
+            start, end = scene.frame_start, scene.frame_end
+            layout.label(text=f"Frames {start} - {end}")
+        else:
+            row = layout.row(align=True)
+            row.prop(settings, "bake_start")
+            row.prop(settings, "bake_end")
+            start, end = settings.bake_start, settings.bake_end
+        row = layout.row(align=True)
+        bake = row.operator("eye_servo.bake", icon="REC")
+        bake.frame_start, bake.frame_end = start, end
+        clear = row.operator("eye_servo.clear", icon="X")
+        clear.frame_start, clear.frame_end = start, end
+
+
+CLASSES = (EYE_SERVO_PT_control, EYE_SERVO_PT_bake)

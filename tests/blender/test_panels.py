@@ -1,0 +1,80 @@
+"""The sidebar panels draw whatever the data (no rig, a deleted target, a renamed bone), and
+the eye-view overlay's geometry; drawn here with a recording layout (no window headless)."""
+
+import types
+from unittest.mock import MagicMock
+
+import bpy
+import numpy as np
+import pytest
+
+from rigs import rig_with_ball
+
+PANELS = ["EYE_SERVO_PT_rig", "EYE_SERVO_PT_chain", "EYE_SERVO_PT_status", "EYE_SERVO_PT_targets",
+          "EYE_SERVO_PT_control", "EYE_SERVO_PT_bake"]
+
+
+def draw(panel_name, context):
+    """Runs a panel's draw with a recording layout; returns every label text drawn."""
+    cls = getattr(bpy.types, panel_name)
+    layout = MagicMock()
+    panel = types.SimpleNamespace(layout=layout, armature=cls.armature)
+    panel.draw_rig = lambda c, a, s: cls.draw_rig(panel, c, a, s)
+    cls.draw(panel, context)
+    texts = []
+    for call in layout.mock_calls:
+        if call[0].endswith("label") and "text" in call[2]:
+            texts.append(call[2]["text"])
+    return texts
+
+
+def context_for(obj, scene):
+    return types.SimpleNamespace(active_object=obj, scene=scene)
+
+
+def all_labels(obj, scene):
+    texts = []
+    for name in PANELS:
+        texts += draw(name, context_for(obj, scene))
+    assert not any(t.startswith("Cannot show this") for t in texts), texts
+    return texts
+
+
+def test_panels_draw_for_no_rig_a_rig_and_broken_data(empty_scene):
+    scene = empty_scene
+    assert "Select an armature" in all_labels(None, scene)
+    armature, camera, ball = rig_with_ball(scene)
+    texts = all_labels(armature, scene)
+    assert any(t.startswith("Image error") for t in texts) and "spine.rot_x" in texts
+    bpy.data.objects.remove(ball)                                      # a deleted target
+    all_labels(armature, scene)
+    armature.data.bones["neck"].name = "neck2"                         # a renamed bone in the chain
+    assert "neck2.rot_x" in all_labels(armature, scene)
+    armature.eye_servo.eye_bone = "gone"                               # a bone that is not there
+    assert any("'gone'" in t for t in all_labels(armature, scene))
+    armature.eye_servo.camera = None
+    assert any("No eye camera" in t for t in all_labels(armature, scene))
+
+
+def test_chain_panel_lists_every_dof_with_its_limit_bar(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    layout_texts = draw("EYE_SERVO_PT_chain", context_for(armature, scene))
+    dof_rows = [t for t in layout_texts if ".rot_" in t]
+    assert len(dof_rows) == 11          # spine 3, neck 3, head 3, eye 2
+
+
+def test_overlay_geometry_puts_desired_and_current_in_the_frame(empty_scene):
+    from eye_servo.panels.overlay import overlay_geometry
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    target = armature.eye_servo.targets[0]
+    target.desired = (0.25, 0.75)
+    rectangle = (100.0, 50.0, 420.0, 230.0)         # the frame drawn 320 x 180 px at (100, 50)
+    geometry = overlay_geometry(armature.eye_servo, camera, scene, rectangle, bpy.context.evaluated_depsgraph_get())
+    desired, current, radius = geometry[0]
+    np.testing.assert_allclose(desired[0], [100 + 0.25 * 320, 50 + 0.75 * 180])
+    from bpy_extras.object_utils import world_to_camera_view
+    v = world_to_camera_view(scene, camera, ball.matrix_world.translation)
+    np.testing.assert_allclose(current[0], [100 + v.x * 320, 50 + v.y * 180], atol=1e-3)
+    assert radius == 0.0
