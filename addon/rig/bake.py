@@ -54,12 +54,13 @@ class Bake:
     def progress(self):
         return self.position / len(self.frames)
 
-    def _measure_after(self, state):
+    def _measure_after(self, state, primitives):
         """The error seen at this frame with ``state`` (what the frame will show)."""
-        if not self.use_model:
-            state.write()
-            self.depsgraph_of().update()
-        return self.session.step(state, self.depsgraph_of(), 0.0, use_model=self.use_model).error
+        if self.use_model:
+            return self.session.measure_with_model(state, primitives)
+        state.write()
+        self.depsgraph_of().update()
+        return self.session.step(state, self.depsgraph_of(), 0.0).error
 
     def advance(self):
         """Servo one frame of the range."""
@@ -76,7 +77,7 @@ class Bake:
                 depsgraph.update()
             outcome = self.session.step(self.state, depsgraph, self.dt, use_model=self.use_model)
             self.state = outcome.state
-            error = self._measure_after(self.state)
+            error = self._measure_after(self.state, outcome.primitives)
         if self.labels is None:
             self.labels = outcome.labels
         elif outcome.labels != self.labels:

@@ -19,28 +19,29 @@ says when it is not (inherit options, a scene that depends on the chain's pose).
 import numpy as np
 
 from ..servo import BLENDER_TO_CAMERA, camera_jacobian
-from .pose import euler_matrix
 
 UNIT = np.eye(3)
 AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 
 
+def _axis_rotation(axis, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    R = np.eye(3)
+    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    return R
+
+
 def euler_axes(angles, order):
     """3x3 matrix whose column i is the rotation axis of Euler angle i (x, y, z) in the frame P."""
     first, second, third = (AXIS_INDEX[c] for c in order)
-    R_third = euler_matrix(_only(angles, third), order)
-    R_second = euler_matrix(_only(angles, second), order)
+    R_third = _axis_rotation(third, angles[third])
+    R_second = _axis_rotation(second, angles[second])
     axes = np.empty((3, 3))
     axes[:, third] = UNIT[third]
     axes[:, second] = R_third @ UNIT[second]
     axes[:, first] = R_third @ R_second @ UNIT[first]
     return axes
-
-
-def _only(angles, axis):
-    values = np.zeros(3)
-    values[axis] = angles[axis]
-    return values
 
 
 def camera_frame(camera_world):
@@ -56,6 +57,15 @@ def basis_matrix(rotation, location, scale):
     basis[:3, :3] = rotation * np.asarray(scale)[None, :]
     basis[:3, 3] = location
     return basis
+
+
+def basis_inverse(rotation, location, scale):
+    """(T R S)^-1 = S^-1 R^T T^-1, written out (np.linalg.inv is slow on 4x4 here)."""
+    inverse = np.eye(4)
+    linear = rotation.T / np.asarray(scale, dtype=float)[:, None]
+    inverse[:3, :3] = linear
+    inverse[:3, 3] = -linear @ np.asarray(location, dtype=float)
+    return inverse
 
 
 def chain_jacobian(chain, state, armature_world, pose_matrices, camera_world, locations, scales):
@@ -82,8 +92,7 @@ def joint_axes(chain, state, armature_world, pose_matrices, locations, scales):
         if b not in frames:
             M = np.asarray(pose_matrices[b], dtype=float)
             R = state.bone_rotation(b)
-            B = basis_matrix(R, locations[b], scales[b])
-            P_world = armature_world @ M @ np.linalg.inv(B)
+            P_world = armature_world @ M @ basis_inverse(R, locations[b], scales[b])
             head = (armature_world @ M)[:3, 3]
             frames[b] = (P_world, head, euler_axes(state.euler[b], chain.orders[b]))
         P_world, head, local_axes = frames[b]

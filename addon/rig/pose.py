@@ -105,8 +105,15 @@ class ChainState:
         self.location[self._location_axes] = values[self._location_slots]
 
     def bone_rotation(self, index):
-        """3x3 numpy local rotation of chain bone ``index``."""
-        return euler_matrix(self.euler[index], self.chain.orders[index])
+        """3x3 numpy local rotation of chain bone ``index`` (kept until q changes)."""
+        key = (index, self.euler[index].tobytes())
+        cache = self.__dict__.setdefault("_rotations", {})
+        found = cache.get(key)
+        if found is None:
+            if len(cache) > 64:
+                cache.clear()
+            found = cache[key] = euler_matrix(self.euler[index], self.chain.orders[index])
+        return found
 
     def channels(self, previous=None):
         """[(data_path, values)] of every chain channel the servo drives, in each bone's own mode.

@@ -16,9 +16,9 @@ import numpy as np
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, servo_step
 from .chain import build_chain
 from .errors import RigError
-from .kinematics import ChainModel, chain_jacobian
+from .kinematics import ChainModel, camera_frame, chain_jacobian
 from .pose import ChainState
-from .targets import SphereCache, intrinsics_of, read_tasks
+from .targets import SphereCache, intrinsics_of, read_targets, tasks_for_camera
 
 
 class StepOutcome(NamedTuple):
@@ -27,6 +27,7 @@ class StepOutcome(NamedTuple):
     labels: tuple              # one per error row
     readings: list             # per-target TargetReading (before the step)
     result: object             # the core's StepResult (None for a step of length 0)
+    primitives: list           # the targets as read from the scene at this frame
 
 
 def frame_time_step(scene):
@@ -46,6 +47,13 @@ def evaluated_chain(chain, depsgraph):
     parent_matrix = np.array(parent.matrix) if parent is not None else np.eye(4)
     camera_world = np.array(chain.camera.evaluated_get(depsgraph).matrix_world)
     return np.array(armature.matrix_world), matrices, camera_world, locations, scales, parent_matrix
+
+
+def evaluated_root(chain, depsgraph):
+    """(armature world, pose matrix of the chain root's parent): all the own-kinematics path reads."""
+    armature = chain.armature.evaluated_get(depsgraph)
+    parent = armature.pose.bones[chain.bones[0]].parent
+    return np.array(armature.matrix_world), (np.array(parent.matrix) if parent is not None else np.eye(4))
 
 
 def _depends_on(obj, armature, chain_bones, seen=None):
@@ -108,6 +116,17 @@ class RigSession:
         if self.motion is not None:
             self.motion.reset()
 
+    def _camera_and_jacobian(self, state, depsgraph, use_model):
+        if use_model:
+            if self.model is None:
+                armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated_chain(self.chain, depsgraph)
+                self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
+            self.model.update_root(*evaluated_root(self.chain, depsgraph))
+            J, R_wc, origin, _ = self.model.jacobian(state)
+            return J, R_wc, origin
+        armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
+        return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
+
     def step(self, state, depsgraph, dt, use_model=False):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
@@ -115,19 +134,12 @@ class RigSession:
         use from the depsgraph); otherwise the depsgraph must already show ``state``.
         ``dt`` 0 measures only (no motion).
         """
-        evaluated = evaluated_chain(self.chain, depsgraph)
-        armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated
-        if use_model:
-            if self.model is None:
-                self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
-            self.model.update_root(armature_world, parent_matrix)
-            J, R_wc, origin, _ = self.model.jacobian(state)
-        else:
-            J, R_wc, origin = chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
-        reading = read_tasks(self.settings, R_wc, origin, self.intrinsics, depsgraph, self.spheres)
+        J, R_wc, origin = self._camera_and_jacobian(state, depsgraph, use_model)
+        primitives = read_targets(self.settings, self.intrinsics, depsgraph, self.spheres)
+        reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics)
         task = reading.task
         if dt <= 0.0:
-            return StepOutcome(state, task.error, task.labels, reading.targets, None)
+            return StepOutcome(state, task.error, task.labels, reading.targets, None, primitives)
         q = state.q
         H = task.interaction @ J
         velocity = self.motion.update(task.error, H, q, dt) if self.motion is not None else None
@@ -137,4 +149,10 @@ class RigSession:
             raise RigError(str(exc)) from None
         new_state = state.copy()
         new_state.q = q + result.velocity * dt
-        return StepOutcome(new_state, task.error, task.labels, reading.targets, result)
+        return StepOutcome(new_state, task.error, task.labels, reading.targets, result, primitives)
+
+    def measure_with_model(self, state, primitives):
+        """The error seen with ``state`` by the own kinematics, the targets as already read."""
+        matrices = self.model.pose_matrices(state)
+        R_wc, origin = camera_frame(self.model.camera_world(matrices))
+        return tasks_for_camera(primitives, R_wc, origin, self.intrinsics).task.error

@@ -67,12 +67,24 @@ class SphereCache:
         return world[:3, :3] @ centre + world[:3, 3], radius * scale
 
 
-def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, spheres):
-    """The stacked task of the rig's enabled targets, for a camera at (R_wc, origin)."""
-    tasks, readings, weights = [], [], []
-    row = 0
-    to_camera = lambda X: camera_rotation.T @ (np.asarray(X, dtype=float) - camera_origin)
-    to_fraction = lambda xy: intrinsics.view_fraction_from_normalized(np.asarray(xy, dtype=float).reshape(-1, 2))
+class TargetPrimitive(NamedTuple):
+    """One enabled target as read from the scene (world space), before any camera is applied."""
+
+    index: int
+    name: str
+    label: str
+    kind: str
+    points: np.ndarray         # (k, 3) world: the point, the sphere's centre, or the corners
+    radius: float              # sphere radius in metres (0 for others)
+    desired: np.ndarray        # (k, 2) normalized coordinates
+    desired_size: float        # sphere: apparent radius, normalized units
+    desired_radius: float      # sphere: fraction of the image width (for drawing)
+    weight: float
+
+
+def read_targets(settings, intrinsics, depsgraph, spheres):
+    """The rig's enabled targets as world-space primitives (the only scene reads of a task)."""
+    primitives = []
     for index, target in enumerate(settings.targets):
         if not target.enabled or target.weight <= 0.0:
             continue
@@ -81,48 +93,64 @@ def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, 
             raise RigError(f"target {index + 1} has no object (it was deleted or never set)")
         label = f"target {index + 1} ('{obj.name}')"
         world = np.array(obj.evaluated_get(depsgraph).matrix_world)
-        desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))
-        try:
-            if target.kind == "POINT":
-                X = to_camera(world[:3, 3])
-                task = point_to_point(X, desired)
-                current = X[:2] / X[2]
-                desired_points, radius = desired[None, :], 0.0
-            elif target.kind in ("SPHERE", "SPHERE_CENTRE"):
-                if target.radius > 0.0:
-                    centre, r = world[:3, 3], target.radius
-                else:
-                    centre, r = spheres.world_sphere(obj, world)
-                if r <= 0.0:
-                    raise RigError(f"{label} has no size to see: give it a radius")
-                C = to_camera(centre)
-                if target.kind == "SPHERE":
-                    task = sphere_to_circle(C, r, desired, intrinsics.normalized_length_from_width_fraction(target.desired_radius), "RADIUS")
-                    radius = target.desired_radius
-                else:
-                    task = sphere_to_point(C, r, desired)
-                    radius = 0.0
-                current = task.error[:2] + desired
-                desired_points = desired[None, :]
-            elif target.kind == "POLYGON":
-                corners = _mesh_corners(obj, world, label)
-                wanted = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
-                task = polygon_to_polygon(np.array([to_camera(c) for c in corners]), wanted)
-                current = (task.error.reshape(-1, 2) + wanted)
-                desired_points, radius = wanted, 0.0
+        radius, size, fraction = 0.0, 0.0, 0.0
+        if target.kind == "POINT":
+            points = world[None, :3, 3]
+            desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
+        elif target.kind in ("SPHERE", "SPHERE_CENTRE"):
+            if target.radius > 0.0:
+                centre, radius = world[:3, 3], target.radius
             else:
-                raise RigError(f"{label} has an unknown kind '{target.kind}'")
-        except ServoError as exc:
-            raise RigError(f"{label}: {exc}") from None
-        size = task.error.size
-        readings.append(TargetReading(index, obj.name, slice(row, row + size), to_fraction(current),
-                                      to_fraction(desired_points), radius))
-        tasks.append(task)
-        weights.append(target.weight)
-        row += size
-    if not tasks:
+                centre, radius = spheres.world_sphere(obj, world)
+            if radius <= 0.0:
+                raise RigError(f"{label} has no size to see: give it a radius")
+            points = centre[None, :]
+            desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
+            if target.kind == "SPHERE":
+                fraction = target.desired_radius
+                size = intrinsics.normalized_length_from_width_fraction(fraction)
+        elif target.kind == "POLYGON":
+            points = _mesh_corners(obj, world, label)
+            desired = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
+        else:
+            raise RigError(f"{label} has an unknown kind '{target.kind}'")
+        primitives.append(TargetPrimitive(index, obj.name, label, target.kind, points, radius, desired, size,
+                                          fraction, target.weight))
+    if not primitives:
         raise RigError("no enabled target: add one (select an object, then Add Target)")
-    return TaskReading(stack_tasks(tasks, weights), readings)
+    return primitives
+
+
+def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics):
+    """The stacked task of ``primitives`` seen by a camera at (R_wc, origin) (numpy only)."""
+    tasks, readings = [], []
+    row = 0
+    for p in primitives:
+        seen = (p.points - camera_origin) @ camera_rotation
+        try:
+            if p.kind == "POINT":
+                task = point_to_point(seen[0], p.desired[0])
+            elif p.kind == "SPHERE":
+                task = sphere_to_circle(seen[0], p.radius, p.desired[0], p.desired_size, "RADIUS")
+            elif p.kind == "SPHERE_CENTRE":
+                task = sphere_to_point(seen[0], p.radius, p.desired[0])
+            else:
+                task = polygon_to_polygon(seen, p.desired)
+        except ServoError as exc:
+            raise RigError(f"{p.label}: {exc}") from None
+        current = task.error[:2 * len(p.desired)].reshape(-1, 2) + p.desired
+        size = task.error.size
+        readings.append(TargetReading(p.index, p.name, slice(row, row + size),
+                                      intrinsics.view_fraction_from_normalized(current),
+                                      intrinsics.view_fraction_from_normalized(p.desired), p.desired_radius))
+        tasks.append(task)
+        row += size
+    return TaskReading(stack_tasks(tasks, [p.weight for p in primitives]), readings)
+
+
+def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, spheres):
+    """The stacked task of the rig's enabled targets, for a camera at (R_wc, origin)."""
+    return tasks_for_camera(read_targets(settings, intrinsics, depsgraph, spheres), camera_rotation, camera_origin, intrinsics)
 
 
 def _mesh_corners(obj, world, label):
