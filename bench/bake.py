@@ -1,6 +1,6 @@
 """Benchmark of Bake Gaze against Blender's own alternative (not a test): prints one line.
 
-    bake frames=250 ours_s=1.234 native_s=2.345 ratio=0.526
+    bake frames=250 ours_s=0.187 native_s=0.040 ratio=4.719
 
 * ours: the wall time of ``bpy.ops.eye_servo.bake(frame_start=1, frame_end=250)`` on the
   sample scene of ``sample_scenes/demo.py`` (9-DoF humanoid, eye camera, a POINT target on
@@ -12,7 +12,8 @@
 Each side runs on its own fresh scene (factory settings, rebuilt), best of 3 runs. Extra
 lines start with ``#``: Blender's version, whether our bake used its own kinematics (the
 model path) or the depsgraph, the operator's report. Target (the issue): ratio <= 0.35.
-With ``--profile`` it also prints (as ``#`` lines) a cProfile of one of our bakes.
+With ``--profile`` it also prints (as ``#`` lines) the time per frame of the add-on's main
+functions (wrapped in place) and a cProfile of one of our bakes.
 
     .venv/bin/python bench/bake.py [--profile]
 """
@@ -97,6 +98,14 @@ def build_scene(servo=True):
             constraint.influence = influence
     scene.frame_set(FRAMES[0])
     return Built(scene, armature, ball, camera)
+
+
+def unload_addon():
+    """Unregister the add-on before the interpreter exits: the 4.2 and 4.5 bpy wheels crash at exit
+    (SIGSEGV) when it is still registered."""
+    module = sys.modules.get("eye_servo")
+    if module is not None and hasattr(bpy.types.Object, "eye_servo"):
+        module.unregister()
 
 
 def select_bones(armature, names):
@@ -188,14 +197,18 @@ class Breakdown:
     def __init__(self, targets):
         import importlib
         self.totals = {}
+        self.missing = []
         self._undo = []
         for module_name, dotted in targets:
             owner = importlib.import_module(module_name)
             *path, name = dotted.split(".")
             for part in path:
-                owner = getattr(owner, part)
-            original = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
+                owner = getattr(owner, part, None)
             label = dotted if "." in dotted else f"{module_name.rsplit('.', 1)[-1]}.{dotted}"
+            if owner is None or not hasattr(owner, name):     # the add-on changed: skip, say so
+                self.missing.append(label)
+                continue
+            original = owner.__dict__[name] if isinstance(owner, type) else getattr(owner, name)
             self.totals[label] = [0.0, 0]
             if isinstance(original, (classmethod, staticmethod)):
                 wrapped = type(original)(self._wrap(original.__func__, self.totals[label]))
@@ -228,6 +241,8 @@ class Breakdown:
             if calls:
                 out.append(f"#   {label:<34} {1e6 * seconds / frames:9.1f} us/frame  "
                            f"{calls / frames:5.2f} calls/frame  {1e6 * seconds / calls:8.1f} us/call")
+        if self.missing:
+            out.append("#   (not in this version of the add-on: " + ", ".join(self.missing) + ")")
         return out
 
 
@@ -236,11 +251,13 @@ RIG = "eye_servo.addon.rig"
 BREAKDOWN_TARGETS = [
     (f"{RIG}.bake", "Bake.advance"), (f"{RIG}.bake", "Bake._measure_after"), (f"{RIG}.bake", "Bake.finish"),
     (f"{RIG}.live", "on_frame_change"), (f"{RIG}.live", "servo_live_rig"), (f"{RIG}.live", "settings_signature"),
-    (f"{RIG}.session", "RigSession.step"), (f"{RIG}.session", "RigSession.model_blocker"),
-    (f"{RIG}.session", "evaluated_chain"), (f"{RIG}.session", "read_tasks"), (f"{RIG}.session", "servo_step"),
-    (f"{RIG}.session", "chain_jacobian"), (f"{RIG}.kinematics", "ChainModel.jacobian"),
-    (f"{RIG}.kinematics", "ChainModel.pose_matrices"), (f"{RIG}.kinematics", "joint_axes"),
-    (f"{RIG}.kinematics", "camera_jacobian"),
+    (f"{RIG}.session", "RigSession.step"), (f"{RIG}.session", "RigSession.measure_with_model"),
+    (f"{RIG}.session", "RigSession.model_blocker"), (f"{RIG}.session", "RigSession._camera_and_jacobian"),
+    (f"{RIG}.session", "evaluated_chain"), (f"{RIG}.session", "evaluated_root"),
+    (f"{RIG}.session", "read_tasks"), (f"{RIG}.session", "read_targets"), (f"{RIG}.session", "tasks_for_camera"),
+    (f"{RIG}.session", "servo_step"), (f"{RIG}.session", "chain_jacobian"),
+    (f"{RIG}.kinematics", "ChainModel.jacobian"), (f"{RIG}.kinematics", "ChainModel.pose_matrices"),
+    (f"{RIG}.kinematics", "joint_axes"), (f"{RIG}.kinematics", "camera_jacobian"),
     (f"{RIG}.pose", "ChainState.write"), (f"{RIG}.pose", "ChainState.channels"), (f"{RIG}.pose", "ChainState.read"),
     (f"{RIG}.bake", "replace_keys"), (f"{RIG}.bake", "write_error_properties"), (f"{RIG}.live", "replace_keys"),
 ]
@@ -332,4 +349,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    finally:
+        unload_addon()

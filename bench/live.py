@@ -1,6 +1,6 @@
 """Benchmark of the live servo (the frame-change handler) against Blender's own look-at (not a test).
 
-    live frames=250 ours_ms_per_frame=0.512 native_ms_per_frame=0.301 ratio=1.701
+    live frames=250 ours_ms_per_frame=0.744 native_ms_per_frame=0.052 ratio=14.368
 
 * ours: the mean time of ``scene.frame_set(f)`` for f = 1..250 in sequence on the sample
   scene of ``bench/bake.py`` with ``armature.eye_servo.live = True`` (record off): each
@@ -140,4 +140,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    finally:
+        bench.unload_addon()
