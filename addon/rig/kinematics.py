@@ -150,7 +150,15 @@ class ChainModel:
         self.parent_matrix = np.asarray(parent_matrix, dtype=float)
 
     def pose_matrices(self, state):
-        """Armature-space matrices of the chain bones for ``state``."""
+        """Armature-space matrices of the chain bones for ``state`` (the last result is kept)."""
+        key = (state.key(), self.parent_matrix.tobytes())
+        if getattr(self, "_last", None) is not None and self._last[0] == key:
+            return self._last[1]
+        matrices = self._forward(state)
+        self._last = (key, matrices)
+        return matrices
+
+    def _forward(self, state):
         matrices = []
         parent = self.parent_matrix
         for index in range(len(self.chain.bones)):

@@ -64,14 +64,17 @@ def rotation_data_path(mode):
 class ChainState:
     """The chain's pose as arrays: Euler angles (bones x 3, in q order) and the root location."""
 
-    def __init__(self, chain, euler, location):
+    def __init__(self, chain, euler, location, _indices=None):
         self.chain = chain
         self.euler = np.array(euler, dtype=float)
         self.location = np.array(location, dtype=float)
-        self._rotation_index = np.array([d.bone * 3 + d.axis for d in chain.dofs if d.kind == "ROTATION"], dtype=int)
-        self._rotation_slots = np.array([i for i, d in enumerate(chain.dofs) if d.kind == "ROTATION"], dtype=int)
-        self._location_axes = np.array([d.axis for d in chain.dofs if d.kind == "LOCATION"], dtype=int)
-        self._location_slots = np.array([i for i, d in enumerate(chain.dofs) if d.kind == "LOCATION"], dtype=int)
+        if _indices is None:
+            _indices = (np.array([d.bone * 3 + d.axis for d in chain.dofs if d.kind == "ROTATION"], dtype=int),
+                        np.array([i for i, d in enumerate(chain.dofs) if d.kind == "ROTATION"], dtype=int),
+                        np.array([d.axis for d in chain.dofs if d.kind == "LOCATION"], dtype=int),
+                        np.array([i for i, d in enumerate(chain.dofs) if d.kind == "LOCATION"], dtype=int))
+        self._indices = _indices
+        self._rotation_index, self._rotation_slots, self._location_axes, self._location_slots = _indices
 
     @classmethod
     def read(cls, chain):
@@ -87,7 +90,11 @@ class ChainState:
         return cls(chain, euler, tuple(pose[chain.bones[0]].location))
 
     def copy(self):
-        return ChainState(self.chain, self.euler.copy(), self.location.copy())
+        return ChainState(self.chain, self.euler.copy(), self.location.copy(), self._indices)
+
+    def key(self):
+        """Bytes that identify this pose (for caches)."""
+        return self.euler.tobytes() + self.location.tobytes()
 
     @property
     def q(self):

@@ -127,16 +127,16 @@ class RigSession:
         armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
         return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
 
-    def step(self, state, depsgraph, dt, use_model=False):
+    def step(self, state, depsgraph, dt, use_model=False, with_readings=False):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
         use from the depsgraph); otherwise the depsgraph must already show ``state``.
-        ``dt`` 0 measures only (no motion).
+        ``dt`` 0 measures only (no motion). ``with_readings`` adds per-target view fractions.
         """
         J, R_wc, origin = self._camera_and_jacobian(state, depsgraph, use_model)
         primitives = read_targets(self.settings, self.intrinsics, depsgraph, self.spheres)
-        reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics)
+        reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics, with_readings)
         task = reading.task
         if dt <= 0.0:
             return StepOutcome(state, task.error, task.labels, reading.targets, None, primitives)
@@ -155,4 +155,4 @@ class RigSession:
         """The error seen with ``state`` by the own kinematics, the targets as already read."""
         matrices = self.model.pose_matrices(state)
         R_wc, origin = camera_frame(self.model.camera_world(matrices))
-        return tasks_for_camera(primitives, R_wc, origin, self.intrinsics).task.error
+        return tasks_for_camera(primitives, R_wc, origin, self.intrinsics, False).task.error

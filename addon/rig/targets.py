@@ -121,8 +121,11 @@ def read_targets(settings, intrinsics, depsgraph, spheres):
     return primitives
 
 
-def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics):
-    """The stacked task of ``primitives`` seen by a camera at (R_wc, origin) (numpy only)."""
+def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, with_readings=True):
+    """The stacked task of ``primitives`` seen by a camera at (R_wc, origin) (numpy only).
+
+    ``with_readings`` False skips the per-target view fractions (only drawing needs them).
+    """
     tasks, readings = [], []
     row = 0
     for p in primitives:
@@ -138,13 +141,16 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics):
                 task = polygon_to_polygon(seen, p.desired)
         except ServoError as exc:
             raise RigError(f"{p.label}: {exc}") from None
-        current = task.error[:2 * len(p.desired)].reshape(-1, 2) + p.desired
         size = task.error.size
-        readings.append(TargetReading(p.index, p.name, slice(row, row + size),
-                                      intrinsics.view_fraction_from_normalized(current),
-                                      intrinsics.view_fraction_from_normalized(p.desired), p.desired_radius))
+        if with_readings:
+            current = task.error[:2 * len(p.desired)].reshape(-1, 2) + p.desired
+            readings.append(TargetReading(p.index, p.name, slice(row, row + size),
+                                          intrinsics.view_fraction_from_normalized(current),
+                                          intrinsics.view_fraction_from_normalized(p.desired), p.desired_radius))
         tasks.append(task)
         row += size
+    if len(tasks) == 1 and primitives[0].weight == 1.0:
+        return TaskReading(tasks[0], readings)
     return TaskReading(stack_tasks(tasks, [p.weight for p in primitives]), readings)
 
 
