@@ -1,6 +1,7 @@
-"""Benchmark of Bake Gaze against Blender's own alternative (not a test): prints one line.
+"""Benchmark of Bake Gaze against Blender's own alternative (not a test): prints one line per rig.
 
     bake frames=250 ours_s=0.187 native_s=0.040 ratio=4.719
+    bake rig=rigify frames=250 ours_s=... native_s=... ratio=...
 
 * ours: the wall time of ``bpy.ops.eye_servo.bake(frame_start=1, frame_end=250)`` on the
   sample scene of ``sample_scenes/demo.py`` (9-DoF humanoid, eye camera, a POINT target on
@@ -8,14 +9,22 @@
 * native: what an animator would do today without the add-on on the same scene: Damped
   Track constraints on the chain bones, then Bake Action (``nla.bake``, visual keying) of
   those bones over the same frames.
+* rig=rigify: the same comparison on Blender's Rigify human metarig (159 bones, quaternion
+  rotations, no limits; the issue's speed targets were measured on it): eye on the head bone
+  ``spine.006``, chain from ``spine.001`` (6 bones, 18 DoF), the eye camera made by
+  ``eye_servo.setup`` (middle of the head, looking where the character faces), a ball keyed as
+  the sample's, at the same offsets from the eye (about 1.5 m in front of it), a POINT target;
+  native: Damped Track on the same 6 bones (``RIGIFY_TRACK``). Rigify is enabled for each build
+  (factory settings disable it) and disabled before exit, with the add-on unregistered.
 
 Each side runs on its own fresh scene (factory settings, rebuilt), best of 3 runs. Extra
 lines start with ``#``: Blender's version, whether our bake used its own kinematics (the
 model path) or the depsgraph, the operator's report. Target (the issue): ratio <= 0.35.
 With ``--profile`` it also prints (as ``#`` lines) the time per frame of the add-on's main
-functions (wrapped in place) and a cProfile of one of our bakes.
+functions (wrapped in place) and a cProfile of one of our bakes on the sample rig
+(``--profile=rigify``: on the metarig; both options may be given).
 
-    .venv/bin/python bench/bake.py [--profile]
+    .venv/bin/python bench/bake.py [--profile] [--profile=rigify]
 """
 
 import contextlib
@@ -43,6 +52,22 @@ BALL_LAST = (-0.5, -1.6, 1.45)
 #: distributed look-at. Influences change the pose, not the cost of the evaluation.
 NATIVE_TRACK = (("abdomen", 0.1), ("spine", 0.1), ("neck", 0.25), ("eye", 1.0))
 
+#: Rigify's human metarig: eye (camera) on the head bone, chain from the lower spine.
+RIGIFY_EYE, RIGIFY_ROOT = "spine.006", "spine.001"
+#: Native rig on the metarig: Damped Track with TRACK_Z on the chain bones spine.001 (spine),
+#: spine.002, spine.003 (chest), spine.004, spine.005 (neck) and spine.006 (head). These bones all
+#: point up (local Y ~ world +Z) like the sample's spine, so TRACK_Y would swing them to point
+#: at the ball (the body laid down toward it); their local +Z is the character's forward (world
+#: -Y at rest, roll 0): TRACK_Z turns the face / chest toward the ball, the metarig's equivalent
+#: of the sample eye's TRACK_Y. Influences as on the sample rig: full on the head (it carries
+#: the eye: it aims at the ball), a quarter on the neck bones, a tenth on the spine bones (a lean,
+#: the distributed look-at). The head pivots at its base, 10 cm below the eye camera (the head
+#: bone's middle), so the native rig sees the ball about 0.1 of the image below the centre.
+#: Influences change the pose, not the cost of the evaluation.
+RIGIFY_TRACK_AXIS = "TRACK_Z"
+RIGIFY_TRACK = (("spine.001", 0.1), ("spine.002", 0.1), ("spine.003", 0.1),
+                ("spine.004", 0.25), ("spine.005", 0.25), ("spine.006", 1.0))
+
 
 @contextlib.contextmanager
 def captured_stdout():
@@ -62,14 +87,137 @@ def captured_stdout():
             lines.extend(sink.read().decode("utf-8", "replace").splitlines())
 
 
+class Rig:
+    """One benchmark case: which rig, its chain and the native Damped Track set-up."""
+
+    def __init__(self, name, root_bone, eye_bone, track, track_axis):
+        self.name, self.root_bone, self.eye_bone = name, root_bone, eye_bone
+        self.track, self.track_axis = track, track_axis
+
+    def track_text(self):
+        return f"Damped Track {self.track_axis} on " + ", ".join(f"{n} ({i:g})" for n, i in self.track)
+
+
+SAMPLE = Rig("sample", "abdomen", "eye", NATIVE_TRACK, "TRACK_Y")
+RIGIFY = Rig("rigify", RIGIFY_ROOT, RIGIFY_EYE, RIGIFY_TRACK, RIGIFY_TRACK_AXIS)
+
+
 class Built:
-    def __init__(self, scene, armature, ball, camera):
+    def __init__(self, scene, armature, ball, camera, rig=SAMPLE):
         self.scene, self.armature, self.ball, self.camera = scene, armature, ball, camera
+        self.rig = rig
 
 
-def build_scene(servo=True):
+_rigify_enabled = False
+
+
+def enable_rigify():
+    """Blender's bundled Rigify on (``wm.read_factory_settings`` turns it off again)."""
+    import addon_utils
+    global _rigify_enabled
+    _rigify_enabled = True
+    if not addon_utils.check("rigify")[1]:
+        addon_utils.enable("rigify", default_set=True)
+    if not hasattr(bpy.types, "OBJECT_OT_armature_human_metarig_add"):
+        raise SystemExit("Rigify did not register (no object.armature_human_metarig_add)")
+
+
+def disable_rigify():
+    """Rigify off, if on: the bpy 4.2 wheel crashes at exit when it is left registered."""
+    import addon_utils
+    if addon_utils.check("rigify")[1]:
+        addon_utils.disable("rigify", default_set=True)
+
+
+def run(main):
+    """``main()``, then Rigify off and the add-on unregistered, whatever happened; exit with main's status.
+
+    The bpy 4.2 wheel still crashes at exit (SIGSEGV) once Rigify was ever registered, even
+    disabled (as in ``tests/blender/conftest.py``): there, leave at once with the status.
+    """
+    import traceback
+    status = 0
+    try:
+        main()
+    except SystemExit as exc:
+        if isinstance(exc.code, int) or exc.code is None:
+            status = exc.code or 0
+        else:
+            print(exc.code, file=sys.stderr)
+            status = 1
+    except BaseException:
+        traceback.print_exc()
+        status = 1
+    finally:
+        disable_rigify()
+        unload_addon()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if _rigify_enabled and not bpy.app.binary_path and bpy.app.version < (4, 3, 0):
+        os._exit(status)
+    sys.exit(status)
+
+
+def build_rigify_scene(servo=True):
+    """A fresh scene with Rigify's human metarig over FRAMES, the eye set up on its head (both sides:
+    the same objects), a ball moving as the sample's; ``servo``: a point target on it, else Damped
+    Track constraints on the chain (``RIGIFY_TRACK``) and no target."""
+    from mathutils import Vector
+    from sample_scenes.addon_loader import load_addon
+    from sample_scenes.humanoid import BALL_END, BALL_START, BONES, add_ball, animate_ball
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    load_addon()
+    enable_rigify()
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 30, 1.0       # as the sample scene (live: dt = 1/30 s)
+    if bpy.ops.object.armature_human_metarig_add() != {"FINISHED"}:
+        raise SystemExit("object.armature_human_metarig_add failed")
+    armature = bpy.context.active_object
+    if len(armature.pose.bones) < 100 or armature.pose.bones[RIGIFY_EYE].rotation_mode != "QUATERNION":
+        raise SystemExit(f"unexpected metarig: {len(armature.pose.bones)} bones")
+    bpy.context.view_layer.objects.active = armature
+    if bpy.ops.eye_servo.setup(eye_bone=RIGIFY_EYE, root_bone=RIGIFY_ROOT) != {"FINISHED"}:
+        raise SystemExit("eye_servo.setup failed on the metarig")
+    camera = armature.eye_servo.camera
+    # The ball at the sample's offsets from its eye (the camera: the head bone's middle here)
+    bone = armature.data.bones[RIGIFY_EYE]
+    eye = armature.matrix_world @ ((bone.head_local + bone.tail_local) / 2.0)
+    sample_eye = Vector(BONES["eye"][0])
+    ball = add_ball(scene, "Ball", eye + Vector(BALL_START) - sample_eye, 0.1)
+    animate_ball(ball, [(frame, eye + Vector(xyz) - sample_eye)
+                        for frame, xyz in ((1, BALL_START), (40, BALL_START), (120, BALL_END),
+                                           (FRAMES[1], BALL_LAST))])
+    scene.frame_start, scene.frame_end = FRAMES
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = armature
+    if servo:
+        ball.select_set(True)
+        if bpy.ops.eye_servo.target_add(kind="POINT") != {"FINISHED"}:
+            raise SystemExit("eye_servo.target_add failed on the metarig")
+        ball.select_set(False)
+        armature.eye_servo.feedforward = True
+    else:
+        add_damped_tracks(armature, ball, RIGIFY)
+    scene.frame_set(FRAMES[0])
+    return Built(scene, armature, ball, camera, RIGIFY)
+
+
+def add_damped_tracks(armature, ball, rig):
+    for name, influence in rig.track:
+        constraint = armature.pose.bones[name].constraints.new("DAMPED_TRACK")
+        constraint.name = "Look at ball"
+        constraint.target = ball
+        constraint.track_axis = rig.track_axis
+        constraint.influence = influence
+
+
+def build_scene(servo=True, rig=SAMPLE):
     """A fresh sample scene over FRAMES; ``servo``: the eye and a point target set up as the demo does,
-    else Damped Track constraints on the chain (``NATIVE_TRACK``) and no servo."""
+    else Damped Track constraints on the chain (``NATIVE_TRACK``) and no servo. ``rig=RIGIFY``:
+    ``build_rigify_scene``."""
+    if rig is RIGIFY:
+        return build_rigify_scene(servo)
     from sample_scenes.addon_loader import load_addon
     from sample_scenes.humanoid import BALL_END, BALL_START, add_eye_camera, animate_ball, build_tracking_scene
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -90,14 +238,9 @@ def build_scene(servo=True):
         ball.select_set(False)
         armature.eye_servo.feedforward = True
     else:
-        for name, influence in NATIVE_TRACK:
-            constraint = armature.pose.bones[name].constraints.new("DAMPED_TRACK")
-            constraint.name = "Look at ball"
-            constraint.target = ball
-            constraint.track_axis = "TRACK_Y"
-            constraint.influence = influence
+        add_damped_tracks(armature, ball, SAMPLE)
     scene.frame_set(FRAMES[0])
-    return Built(scene, armature, ball, camera)
+    return Built(scene, armature, ball, camera, SAMPLE)
 
 
 def unload_addon():
@@ -130,7 +273,7 @@ def enter_pose_mode(built):
     bpy.context.view_layer.objects.active = armature
     with pose_mode_override(built):
         bpy.ops.object.mode_set(mode="POSE")
-    select_bones(armature, {name for name, _ in NATIVE_TRACK})
+    select_bones(armature, {name for name, _ in built.rig.track})
 
 
 def native_bake(built):
@@ -143,10 +286,10 @@ def ours_bake():
     return bpy.ops.eye_servo.bake(frame_start=FRAMES[0], frame_end=FRAMES[1])
 
 
-def time_ours():
+def time_ours(rig=SAMPLE):
     """(seconds, printed lines, Bake blocker) of one bake on a fresh scene."""
     with captured_stdout() as lines:
-        built = build_scene(servo=True)
+        built = build_scene(servo=True, rig=rig)
         from eye_servo.addon.rig.bake import Bake    # the add-on's own modules, as the operator uses them
         probe = Bake(built.scene, built.armature, FRAMES[0], FRAMES[1], bpy.context.evaluated_depsgraph_get)
         blocker = probe.blocker
@@ -159,9 +302,9 @@ def time_ours():
     return elapsed, lines, blocker, built
 
 
-def time_native():
+def time_native(rig=SAMPLE):
     with captured_stdout() as lines:
-        built = build_scene(servo=False)
+        built = build_scene(servo=False, rig=rig)
         enter_pose_mode(built)
         started = time.perf_counter()
         result = native_bake(built)
@@ -272,11 +415,11 @@ def frame_set_alone(built, frames):
     return (time.perf_counter() - started) / len(frames)
 
 
-def breakdown_ours():
+def breakdown_ours(rig=SAMPLE):
     """'#' lines: where one of our bakes spends its time, per frame."""
     frames = FRAMES[1] - FRAMES[0] + 1
     with captured_stdout():
-        built = build_scene(servo=True)
+        built = build_scene(servo=True, rig=rig)
         per_frame_set = frame_set_alone(built, range(FRAMES[0], FRAMES[1] + 1))
         built.scene.frame_set(FRAMES[0])
         breakdown = Breakdown(BREAKDOWN_TARGETS)
@@ -286,19 +429,19 @@ def breakdown_ours():
             total = time.perf_counter() - started
         finally:
             breakdown.restore()
-    out = breakdown.lines(frames, "ours, one bake (wrapped functions)")
+    out = breakdown.lines(frames, f"ours, one bake on the {rig.name} rig (wrapped functions)")
     out.append(f"#   whole operator                     {1e6 * total / frames:9.1f} us/frame (with the wrappers)")
     out.append(f"#   scene.frame_set alone (no servo)   {1e6 * per_frame_set:9.1f} us/frame (same scene, servo idle)")
     return out
 
 
-def profile_ours(limit=30):
+def profile_ours(limit=30, rig=SAMPLE):
     """cProfile of one of our bakes, as '#' lines (sorted by tottime, then cumtime)."""
     import cProfile
     import io
     import pstats
     with captured_stdout():
-        build_scene(servo=True)
+        build_scene(servo=True, rig=rig)
         profiler = cProfile.Profile()
         profiler.enable()
         ours_bake()
@@ -306,50 +449,77 @@ def profile_ours(limit=30):
     for key in ("tottime", "cumulative"):
         text = io.StringIO()
         pstats.Stats(profiler, stream=text).strip_dirs().sort_stats(key).print_stats(limit)
-        print(f"# --- profile of one bake, sorted by {key} ---")
+        print(f"# --- profile of one bake on the {rig.name} rig, sorted by {key} ---")
         for line in text.getvalue().splitlines():
             if line.strip():
                 print("# " + line)
 
 
+class Result:
+    """Best-of-RUNS timings of both sides on one rig, and what the runs left."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        self.ours_times, self.native_times = [], []
+        self.report = self.blocker = None
+        self.ours_curves = self.native_curves = 0
+        self.ours_errors = ""
+        for _ in range(RUNS):
+            elapsed, lines, self.blocker, built = time_ours(rig)
+            self.ours_times.append(elapsed)
+            self.report = next((line for line in lines if "Baked" in line), self.report)
+            self.ours_curves = fcurve_count(built.armature)
+            self.ours_errors = keyed_error(built.armature)
+        for _ in range(RUNS):
+            elapsed, lines, built = time_native(rig)
+            self.native_times.append(elapsed)
+            self.native_curves = fcurve_count(built.armature)
+        self.ours, self.native = min(self.ours_times), min(self.native_times)
+        self.bones = len(built.armature.pose.bones)
+
+    def line(self):
+        frames = FRAMES[1] - FRAMES[0] + 1
+        rig = "" if self.rig is SAMPLE else f" rig={self.rig.name}"
+        return (f"bake{rig} frames={frames} ours_s={self.ours:.3f} native_s={self.native:.3f} "
+                f"ratio={self.ours / self.native:.3f}")
+
+    def details(self):
+        frames = FRAMES[1] - FRAMES[0] + 1
+        blocker = self.blocker
+        return [
+            f"# ours: own kinematics (model path) = {blocker is None}"
+            + ("" if blocker is None else f" (depsgraph: {blocker})"),
+            f"# ours: operator report: {self.report.strip() if self.report else '(none printed)'}",
+            "# ours runs (s): " + ", ".join(f"{t:.3f}" for t in self.ours_times)
+            + f"; {1000 * self.ours / frames:.2f} ms/frame; {self.ours_curves} F-Curves on the armature",
+            f"# ours: keyed image error {self.ours_errors} (the bake did servo)",
+            "# native runs (s): " + ", ".join(f"{t:.3f}" for t in self.native_times)
+            + f"; {1000 * self.native / frames:.2f} ms/frame; {self.native_curves} F-Curves on the armature",
+            f"# native: {self.rig.track_text()}; nla.bake visual keying, those bones selected, all channel types",
+        ]
+
+
 def main():
-    ours_times, native_times = [], []
-    report = blocker = None
-    ours_curves = native_curves = 0
-    for _ in range(RUNS):
-        elapsed, lines, blocker, built = time_ours()
-        ours_times.append(elapsed)
-        report = next((line for line in lines if "Baked" in line), report)
-        ours_curves = fcurve_count(built.armature)
-        ours_errors = keyed_error(built.armature)
-    for _ in range(RUNS):
-        elapsed, lines, built = time_native()
-        native_times.append(elapsed)
-        native_curves = fcurve_count(built.armature)
-    ours, native = min(ours_times), min(native_times)
-    frames = FRAMES[1] - FRAMES[0] + 1
-    print(f"bake frames={frames} ours_s={ours:.3f} native_s={native:.3f} ratio={ours / native:.3f}")
+    sample = Result(SAMPLE)
+    rigify = Result(RIGIFY)
+    print(sample.line())
+    print(rigify.line())
     print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-    print(f"# ours: own kinematics (model path) = {blocker is None}"
-          + ("" if blocker is None else f" (depsgraph: {blocker})"))
-    print(f"# ours: operator report: {report.strip() if report else '(none printed)'}")
-    print("# ours runs (s): " + ", ".join(f"{t:.3f}" for t in ours_times)
-          + f"; {1000 * ours / frames:.2f} ms/frame; {ours_curves} F-Curves on the armature")
-    print(f"# ours: keyed image error {ours_errors} (the bake did servo)")
-    print("# native runs (s): " + ", ".join(f"{t:.3f}" for t in native_times)
-          + f"; {1000 * native / frames:.2f} ms/frame; {native_curves} F-Curves on the armature")
-    print("# native: Damped Track TRACK_Y on " + ", ".join(f"{n} ({i:g})" for n, i in NATIVE_TRACK)
-          + "; nla.bake visual keying, those bones selected, all channel types")
+    for line in sample.details():
+        print(line)
+    print(f"# rigify: human metarig, {rigify.bones} bones, chain {RIGIFY_ROOT} -> {RIGIFY_EYE} (quaternions), "
+          "eye camera from eye_servo.setup, a POINT target on the ball")
+    for line in rigify.details():
+        print("# rigify:" + line[1:])
     print("# target: ratio <= 0.35")
-    if "--profile" in sys.argv[1:]:
-        for line in breakdown_ours():
+    profile = [a.split("=", 1)[1] if "=" in a else "sample" for a in sys.argv[1:] if a.startswith("--profile")]
+    for name in profile:        # --profile (the sample rig) or --profile=rigify
+        rig = RIGIFY if name == "rigify" else SAMPLE
+        for line in breakdown_ours(rig):
             print(line)
-        profile_ours()
+        profile_ours(rig=rig)
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    finally:
-        unload_addon()
+    run(main)

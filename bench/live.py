@@ -1,18 +1,24 @@
 """Benchmark of the live servo (the frame-change handler) against Blender's own look-at (not a test).
 
     live frames=250 ours_ms_per_frame=0.744 native_ms_per_frame=0.052 ratio=14.368
+    live rig=rigify frames=250 ours_ms_per_frame=... native_ms_per_frame=... ratio=...
 
 * ours: the mean time of ``scene.frame_set(f)`` for f = 1..250 in sequence on the sample
   scene of ``bench/bake.py`` with ``armature.eye_servo.live = True`` (record off): each
   frame change runs the add-on's frame_change_post handler, one servo step, pose written.
 * native: the same loop on the same scene where the chain has Damped Track constraints
   toward the ball instead (no servo; see ``bench/bake.py`` for the bones and influences).
+* rig=rigify: the same on Blender's Rigify human metarig (159 bones), the scenes of
+  ``bench/bake.py`` (``build_rigify_scene``: eye on ``spine.006``, chain from ``spine.001``,
+  a POINT target on the moving ball; native: Damped Track on those bones). Rigify is
+  disabled and the add-on unregistered before exit.
 
 Fresh scene per run, best of 3. Extra lines start with ``#``. Target (the issue):
 ratio <= 1.5. With ``--profile`` it also prints (as ``#`` lines) where the handler spends
-its time per frame and a cProfile of one run.
+its time per frame and a cProfile of one run on the sample rig (``--profile=rigify``: on
+the metarig; both options may be given).
 
-    .venv/bin/python bench/live.py [--profile]
+    .venv/bin/python bench/live.py [--profile] [--profile=rigify]
 """
 
 import importlib.util
@@ -39,10 +45,11 @@ def _load_bake_bench():
 bench = _load_bake_bench()
 FRAMES = bench.FRAMES
 RUNS = 3
+SAMPLE, RIGIFY = bench.SAMPLE, bench.RIGIFY
 
 
-def live_scene(servo):
-    built = bench.build_scene(servo=servo)
+def live_scene(servo, rig=SAMPLE):
+    built = bench.build_scene(servo=servo, rig=rig)
     if servo:
         built.armature.eye_servo.record = False
         built.armature.eye_servo.live = True
@@ -59,9 +66,9 @@ def play(scene):
     return (time.perf_counter() - started) / len(frames)
 
 
-def time_run(servo):
+def time_run(servo, rig=SAMPLE):
     with bench.captured_stdout() as lines:
-        built = live_scene(servo)
+        built = live_scene(servo, rig)
         per_frame = play(built.scene)
     return per_frame, lines, built
 
@@ -69,35 +76,39 @@ def time_run(servo):
 def live_check(built):
     """What the handler left: the rig's status and image error, and how far the pose moved."""
     settings = built.armature.eye_servo
-    eye = built.armature.pose.bones["eye"].rotation_euler
+    bone = built.armature.pose.bones[built.rig.eye_bone]
+    if bone.rotation_mode == "QUATERNION":
+        name, eye = f"{bone.name} quaternion", bone.rotation_quaternion
+    else:
+        name, eye = "eye rotation", bone.rotation_euler
     return (f"status '{settings.status}', image error at frame {FRAMES[1]} {settings.error_norm:.2e}, "
-            f"eye rotation ({eye[0]:.3f}, {eye[1]:.3f}, {eye[2]:.3f})")
+            f"{name} ({', '.join(f'{v:.3f}' for v in eye)})")
 
 
-def breakdown_ours():
+def breakdown_ours(rig=SAMPLE):
     frames = FRAMES[1] - FRAMES[0] + 1
     with bench.captured_stdout():
-        idle = live_scene(servo=True)
+        idle = live_scene(servo=True, rig=rig)
         idle.armature.eye_servo.live = False
         per_frame_set = play(idle.scene)
-        built = live_scene(servo=True)
+        built = live_scene(servo=True, rig=rig)
         breakdown = bench.Breakdown(bench.BREAKDOWN_TARGETS)
         try:
             total = play(built.scene)
         finally:
             breakdown.restore()
-    out = breakdown.lines(frames, "ours, one run of 250 frame changes (wrapped functions)")
+    out = breakdown.lines(frames, f"ours, one run of {frames} frame changes on the {rig.name} rig (wrapped functions)")
     out.append(f"#   whole frame_set, live               {1e6 * total:9.1f} us/frame (with the wrappers)")
     out.append(f"#   scene.frame_set, live off           {1e6 * per_frame_set:9.1f} us/frame (same scene, handler idle)")
     return out
 
 
-def profile_ours(limit=30):
+def profile_ours(limit=30, rig=SAMPLE):
     import cProfile
     import io
     import pstats
     with bench.captured_stdout():
-        built = live_scene(servo=True)
+        built = live_scene(servo=True, rig=rig)
         profiler = cProfile.Profile()
         profiler.enable()
         play(built.scene)
@@ -105,42 +116,64 @@ def profile_ours(limit=30):
     for key in ("tottime", "cumulative"):
         text = io.StringIO()
         pstats.Stats(profiler, stream=text).strip_dirs().sort_stats(key).print_stats(limit)
-        print(f"# --- profile of one live run, sorted by {key} ---")
+        print(f"# --- profile of one live run on the {rig.name} rig, sorted by {key} ---")
         for line in text.getvalue().splitlines():
             if line.strip():
                 print("# " + line)
 
 
+class Result:
+    """Best-of-RUNS mean frame-change times of both sides on one rig."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        self.ours_times, self.native_times = [], []
+        self.check = None
+        for _ in range(RUNS):
+            per_frame, lines, built = time_run(servo=True, rig=rig)
+            self.ours_times.append(per_frame)
+            self.check = live_check(built)
+        for _ in range(RUNS):
+            per_frame, lines, built = time_run(servo=False, rig=rig)
+            self.native_times.append(per_frame)
+        self.ours, self.native = min(self.ours_times), min(self.native_times)
+
+    def line(self):
+        frames = FRAMES[1] - FRAMES[0] + 1
+        rig = "" if self.rig is SAMPLE else f" rig={self.rig.name}"
+        return (f"live{rig} frames={frames} ours_ms_per_frame={1000 * self.ours:.3f} "
+                f"native_ms_per_frame={1000 * self.native:.3f} ratio={self.ours / self.native:.3f}")
+
+    def details(self):
+        return [
+            "# ours runs (ms/frame): " + ", ".join(f"{1000 * t:.3f}" for t in self.ours_times),
+            f"# ours: {self.check}",
+            "# native runs (ms/frame): " + ", ".join(f"{1000 * t:.3f}" for t in self.native_times),
+            f"# native: {self.rig.track_text()}, no servo (the add-on registered, its handler idle)",
+        ]
+
+
 def main():
-    ours_times, native_times = [], []
-    check = None
-    for _ in range(RUNS):
-        per_frame, lines, built = time_run(servo=True)
-        ours_times.append(per_frame)
-        check = live_check(built)
-    for _ in range(RUNS):
-        per_frame, lines, built = time_run(servo=False)
-        native_times.append(per_frame)
-    ours, native = min(ours_times), min(native_times)
-    frames = FRAMES[1] - FRAMES[0] + 1
-    print(f"live frames={frames} ours_ms_per_frame={1000 * ours:.3f} native_ms_per_frame={1000 * native:.3f} "
-          f"ratio={ours / native:.3f}")
+    sample = Result(SAMPLE)
+    rigify = Result(RIGIFY)
+    print(sample.line())
+    print(rigify.line())
     print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-    print("# ours runs (ms/frame): " + ", ".join(f"{1000 * t:.3f}" for t in ours_times))
-    print(f"# ours: {check}")
-    print("# native runs (ms/frame): " + ", ".join(f"{1000 * t:.3f}" for t in native_times))
-    print("# native: Damped Track TRACK_Y on " + ", ".join(f"{n} ({i:g})" for n, i in bench.NATIVE_TRACK)
-          + ", no servo (the add-on registered, its handler idle)")
+    for line in sample.details():
+        print(line)
+    print(f"# rigify: human metarig, chain {bench.RIGIFY_ROOT} -> {bench.RIGIFY_EYE} (quaternions), "
+          "the scenes of bench/bake.py")
+    for line in rigify.details():
+        print("# rigify:" + line[1:])
     print("# target: ratio <= 1.5")
-    if "--profile" in sys.argv[1:]:
-        for line in breakdown_ours():
+    profile = [a.split("=", 1)[1] if "=" in a else "sample" for a in sys.argv[1:] if a.startswith("--profile")]
+    for name in profile:        # --profile (the sample rig) or --profile=rigify
+        rig = RIGIFY if name == "rigify" else SAMPLE
+        for line in breakdown_ours(rig):
             print(line)
-        profile_ours()
+        profile_ours(rig=rig)
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    finally:
-        bench.unload_addon()
+    bench.run(main)
