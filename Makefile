@@ -56,3 +56,12 @@ test-blender:
 	$(BLENDER) --background --factory-startup --python-exit-code 1 \
 		--python tests/run_in_blender.py -- $(PYTEST_ARGS); \
 	status=$$?; rm -rf "$$home"; exit $$status
+
+# `make test-gui`: the GUI test (tests/gui/): Blender with a window (real-blender --xvfb: a virtual
+# 1600x900 screen) and --enable-event-simulate installs the built zip, builds the sample scene,
+# picks desired positions in the eye view and bakes by clicking the sidebar's buttons; checks
+# each pick within 1 px, the overlay and the keys; screenshots in out/gui/. Prints each check,
+# then `gui: N passed, M failed`; non-zero on any failure or a hang (GUI_TIMEOUT, default 240 s).
+.PHONY: test-gui
+test-gui: build
+	BLENDER="$(BLENDER)" tests/gui/run_gui.sh

@@ -4,6 +4,8 @@ In the UI the bake runs as a modal operator (progress in the status bar, Esc can
 in background mode it runs at once and prints its progress.
 """
 
+import time
+
 import bpy
 
 from ..addon.rig.bake import Bake, clear_baked_keys
@@ -102,9 +104,8 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}
         try:
-            for _ in range(5):
-                if self._bake.done:
-                    break
+            started = time.perf_counter()
+            while not self._bake.done and time.perf_counter() - started < 0.03:   # keep the UI responsive
                 self._bake.advance()
         except RigError as exc:
             self._cleanup(context)

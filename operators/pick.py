@@ -42,16 +42,19 @@ class _ViewThroughEye:
     def __init__(self, area, camera):
         self.space = area.spaces.active
         self.region_3d = self.space.region_3d
-        self.saved = (self.space.use_local_camera, self.space.camera, self.region_3d.view_perspective)
+        overlay = self.space.overlay
+        self.saved = (self.space.use_local_camera, self.space.camera, self.region_3d.view_perspective, overlay.show_bones)
         self.space.use_local_camera = True
         self.space.camera = camera
         self.region_3d.view_perspective = "CAMERA"
+        overlay.show_bones = False        # the eye's own bones would sit in the middle of its view
 
     def restore(self):
-        use_local, camera, perspective = self.saved
+        use_local, camera, perspective, show_bones = self.saved
         self.space.use_local_camera = use_local
         self.space.camera = camera
         self.region_3d.view_perspective = perspective
+        self.space.overlay.show_bones = show_bones
 
 
 class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
