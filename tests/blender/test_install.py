@@ -18,7 +18,6 @@ bpy.ops.extensions.package_install_files(filepath={zip!r}, repo="user_default", 
 import importlib
 module = importlib.import_module("bl_ext.user_default.eye_servo")
 assert hasattr(bpy.ops.eye_servo, "bake"), "operators not registered"
-bpy.ops.wm.read_factory_settings(use_empty=True) if False else None
 from rigs import rig_with_ball
 from bpy_extras.object_utils import world_to_camera_view
 scene = bpy.context.scene
