@@ -6,7 +6,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 EXTENSION_CLI = $(firstword $(wildcard $(VENV)/lib/python3.11/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py))
 
-.PHONY: test test-4.2 test-blender build demo bench venv clean
+.PHONY: test test-4.2 test-blender build demo scenarios bench venv clean
 
 venv: $(VENV)/.ready
 
@@ -32,6 +32,10 @@ build: $(VENV)/.ready
 # The sample scene: build, bake 120 frames, save the .blend, plot the error, render eye views.
 demo: $(VENV)/.ready
 	$(PY) sample_scenes/demo.py out/demo
+
+# The paper's experiments (section 5) as scenes: out/scenarios/<name>/ (.blend, error plot, strips).
+scenarios: $(VENV)/.ready
+	$(PY) sample_scenes/scenarios.py out/scenarios
 
 bench: $(VENV)/.ready
 	$(PY) bench/core.py
