@@ -81,28 +81,33 @@ def chain_jacobian(chain, state, armature_world, pose_matrices, camera_world, lo
 
 
 def joint_axes(chain, state, armature_world, pose_matrices, locations, scales):
-    """World axes (n, 3) and pivots (n, 3) of the chain's DoF."""
+    """World axes (n, 3) and pivots (n, 3) of the chain's DoF, from evaluated pose matrices."""
     armature_world = np.asarray(armature_world, dtype=float)
+    frames, heads = [], []
+    for b in range(len(chain.bones)):
+        world = armature_world @ np.asarray(pose_matrices[b], dtype=float)
+        frames.append(world @ basis_inverse(state.bone_rotation(b), locations[b], scales[b]))
+        heads.append(world[:3, 3])
+    return axes_from_frames(chain, state, frames, heads)
+
+
+def axes_from_frames(chain, state, frames, heads):
+    """World axes and pivots of the DoF, given each bone's world frame P (before its basis) and head."""
     n = chain.size
     axes = np.empty((n, 3))
     pivots = np.empty((n, 3))
-    frames = {}
+    local = {}
     for i, dof in enumerate(chain.dofs):
         b = dof.bone
-        if b not in frames:
-            M = np.asarray(pose_matrices[b], dtype=float)
-            R = state.bone_rotation(b)
-            P_world = armature_world @ M @ basis_inverse(R, locations[b], scales[b])
-            head = (armature_world @ M)[:3, 3]
-            frames[b] = (P_world, head, euler_axes(state.euler[b], chain.orders[b]))
-        P_world, head, local_axes = frames[b]
+        P = frames[b]
+        pivots[i] = heads[b]
         if dof.kind == "ROTATION":
-            axis = P_world[:3, :3] @ local_axes[:, dof.axis]
+            if b not in local:
+                local[b] = P[:3, :3] @ euler_axes(state.euler[b], chain.orders[b])
+            axis = local[b][:, dof.axis]
             axes[i] = axis / np.linalg.norm(axis)
-            pivots[i] = head
         else:   # a unit of location moves the head along P's (scaled) axis
-            axes[i] = P_world[:3, dof.axis]
-            pivots[i] = head
+            axes[i] = P[:3, dof.axis]
     return axes, pivots
 
 
@@ -133,6 +138,7 @@ class ChainModel:
         eye_world = self.armature_world @ np.asarray(pose_matrices[-1], dtype=float)
         self.camera_offset = np.linalg.inv(eye_world) @ np.asarray(camera_world, dtype=float)
         self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
+        self.prismatic = np.array([d.kind == "LOCATION" for d in chain.dofs])
 
     @staticmethod
     def exact(chain):
@@ -150,34 +156,36 @@ class ChainModel:
         self.parent_matrix = np.asarray(parent_matrix, dtype=float)
 
     def pose_matrices(self, state):
-        """Armature-space matrices of the chain bones for ``state`` (the last result is kept)."""
+        """Armature-space matrices of the chain bones for ``state``."""
+        return self._forward(state)[0]
+
+    def _forward(self, state):
+        """(pose matrices, frames P before each basis), armature space; the last result is kept."""
         key = (state.key(), self.parent_matrix.tobytes())
         if getattr(self, "_last", None) is not None and self._last[0] == key:
             return self._last[1]
-        matrices = self._forward(state)
-        self._last = (key, matrices)
-        return matrices
-
-    def _forward(self, state):
-        matrices = []
+        matrices, frames = [], []
         parent = self.parent_matrix
         for index in range(len(self.chain.bones)):
             location = state.location if index == 0 and self.moves_root else self.locations[index]
-            basis = basis_matrix(state.bone_rotation(index), location, self.scales[index])
-            matrix = parent @ self.rest_offsets[index] @ basis
+            frame = parent @ self.rest_offsets[index]
+            matrix = frame @ basis_matrix(state.bone_rotation(index), location, self.scales[index])
+            frames.append(frame)
             matrices.append(matrix)
             parent = matrix
-        return matrices
+        self._last = (key, (matrices, frames))
+        return matrices, frames
 
     def camera_world(self, pose_matrices):
         return self.armature_world @ pose_matrices[-1] @ self.camera_offset
 
     def jacobian(self, state):
         """(J, R_wc, origin, pose matrices) for ``state``."""
-        matrices = self.pose_matrices(state)
+        matrices, frames = self._forward(state)
         camera_world = self.camera_world(matrices)
-        locations = list(self.locations)
-        if self.moves_root:
-            locations[0] = state.location
-        J, R_wc, origin = chain_jacobian(self.chain, state, self.armature_world, matrices, camera_world, locations, self.scales)
+        world = self.armature_world
+        axes, pivots = axes_from_frames(self.chain, state, [world @ f for f in frames],
+                                        [(world @ m)[:3, 3] for m in matrices])
+        R_wc, origin = camera_frame(camera_world)
+        J = camera_jacobian(axes, pivots, self.prismatic, R_wc, origin)
         return J, R_wc, origin, matrices

@@ -1,0 +1,699 @@
+"""The gaze layer: the servo's rotations as an NLA layer over motion that is already there.
+
+A walk keyed by hand or a motion-capture clip stays as it is; what the servo adds goes to
+its own action ``"<armature> Gaze"``, played by the NLA track ``"Eye Servo Gaze"`` with
+blend type Combine. Muting that track (``track.mute = True``) gives back the base motion
+bit for bit; unmuting gives base and gaze together. The base action's keys are never
+written.
+
+How Blender stacks it (checked on 4.2, 4.5 and 5.0, identical):
+
+* NLA tracks are evaluated from ``nla_tracks[0]`` (bottom) up; ``nla_tracks.new()``
+  appends at the top, ``nla_tracks.new(prev=track)`` just above ``track``. The active
+  action (``AnimData.action``) is evaluated *last, on top of every track*, with
+  ``action_blend_type`` and ``action_influence``. With the default Replace it hides
+  whatever the tracks below did to the channels it animates, so the layer could not
+  show; with Combine it is added over them. The active action is evaluated without time
+  mapping (its own F-Curve extrapolation and Cycles modifiers apply everywhere), whether
+  or not there are tracks, and with nothing under it a Combine action gives exactly its
+  own values: adding a muted track, or switching Replace to Combine over nothing, changes
+  no bit of the evaluated channels.
+* Combine, per channel kind (influence f): Euler angles, locations, axis-angle
+  components (all four, component by component) and other plain values add,
+  ``lower + f * upper``; scale multiplies, ``lower * upper ** f``; quaternions compose
+  ``normalize(lower) @ normalize(upper) ** f`` -- the lower quaternion on the left.
+  Add: ``lower + f * upper`` component by component (quaternions too, then normalized).
+  Replace: ``lower + f * (upper - lower)`` (quaternions then normalized).
+* Slots (4.4+): an NLA strip plays one slot of its action, ``NlaStrip.action_slot``;
+  ``track.strips.new(name, start, action)`` assigns the action's slot for the ID when it
+  has one. An action may have only one layer (``Action.layers.new`` refuses a second
+  one, 4.5 and 5.0), so the NLA is the only layering there is.
+
+The arrangement made here: the base motion stays the active action, switched to Combine
+(only where that changes nothing: no enabled track below animates a channel the action
+animates, influence 1); the gaze track is the top NLA track, right under it. So for the
+channels the active action animates the layer is *below* the base: a quaternion bone
+shows ``gaze @ base`` (the offset is applied on the parent's side); an Euler, axis-angle
+or location channel shows ``base + gaze``. A channel the active action does not animate
+(base motion pushed down into tracks, or no motion at all: the base is then the
+channel's default value) has the layer *above* it: ``base @ gaze``.
+``combine_below`` says which, per channel; ``offset_values`` computes the layer's values
+from the wanted totals, ``compose_values`` the other way.
+
+The F-Curves of the gaze action are written with ``keys.replace_keys`` and friends, which
+work on an ID's current action and slot; ``_ActionTarget`` is a stand-in ID that points
+them at the gaze action and its slot instead.
+"""
+
+from contextlib import contextmanager
+from types import SimpleNamespace
+from typing import NamedTuple
+
+import numpy as np
+
+import bpy
+
+from .errors import RigError
+from .keys import channel_key_state, fcurves_of, remove_keys, replace_keys
+
+TRACK_NAME = "Eye Servo Gaze"
+ACTION_SUFFIX = " Gaze"
+#: Kept on the gaze action: the active action's blend type before the layer was made.
+BASE_BLEND_PROPERTY = "eye_servo_base_blend"
+
+EULER_MODES = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+#: What a channel block is, from its data path's attribute.
+_MODE_OF_ATTRIBUTE = {"rotation_quaternion": "QUATERNION", "rotation_axis_angle": "AXIS_ANGLE",
+                      "rotation_euler": "EULER", "location": "LOCATION"}
+#: The values NLA starts a channel from (what a channel no base animates combines with).
+_DEFAULTS = {"QUATERNION": (1.0, 0.0, 0.0, 0.0), "AXIS_ANGLE": (0.0, 0.0, 0.0, 0.0),
+             "EULER": (0.0, 0.0, 0.0), "LOCATION": (0.0, 0.0, 0.0)}
+
+
+class GazeLayer(NamedTuple):
+    action: object      # bpy.types.Action "<armature> Gaze"
+    track: object       # bpy.types.NlaTrack "Eye Servo Gaze"
+    strip: object       # its (single) strip, blend type Combine
+    slot: object        # the strip's ActionSlot (4.4+), None on 4.2
+
+
+class _ActionTarget:
+    """Stands in for an ID so that ``keys``' functions read and write ``action``/``slot``.
+
+    ``keys`` looks only at ``id_block.animation_data.action`` and ``.action_slot`` when
+    both are set (``ensure_action`` then returns at once).
+    """
+
+    def __init__(self, action, slot):
+        self.animation_data = SimpleNamespace(action=action, action_slot=slot)
+        self.name = action.name
+
+
+# --------------------------------------------------------------------------- channels
+
+def channel_mode(data_path):
+    """'QUATERNION', 'AXIS_ANGLE', 'EULER' or 'LOCATION', from a pose channel's data path."""
+    attribute = data_path.rsplit(".", 1)[-1]
+    mode = _MODE_OF_ATTRIBUTE.get(attribute)
+    if mode is None:
+        raise RigError(f"the gaze layer keys rotations and locations only, not '{data_path}'")
+    return mode
+
+
+def _kind(mode):
+    """Normalize a rotation mode ('ZYX', 'QUATERNION', ...) or channel kind to a channel kind."""
+    if mode in EULER_MODES:
+        return "EULER"
+    if mode in _DEFAULTS:
+        return mode
+    raise RigError(f"unknown channel mode '{mode}': expected an Euler order, 'QUATERNION', "
+                   "'AXIS_ANGLE' or 'LOCATION'")
+
+
+def channel_width(mode):
+    """How many values a channel of this mode has (4 for quaternion and axis-angle, else 3)."""
+    return 4 if _kind(mode) in ("QUATERNION", "AXIS_ANGLE") else 3
+
+
+def _bone_of(data_path):
+    if data_path.startswith('pose.bones["'):
+        return data_path[len('pose.bones["'):].split('"]', 1)[0]
+    return None
+
+
+def _blocks(modes, columns):
+    """[(start, stop, kind)] of the channel blocks of a row of ``columns`` values."""
+    blocks, start = [], 0
+    for mode in modes:
+        kind = _kind(mode)
+        stop = start + channel_width(kind)
+        blocks.append((start, stop, kind))
+        start = stop
+    if start != columns:
+        raise RigError(f"the channel modes give {start} values per frame but the rows have {columns}")
+    return blocks
+
+
+def _per_block(flag, count, name):
+    if np.ndim(flag) == 0:
+        return [bool(flag)] * count
+    flags = [bool(f) for f in flag]
+    if len(flags) != count:
+        raise RigError(f"{name}: {len(flags)} flags for {count} channels")
+    return flags
+
+
+# --------------------------------------------------------------------------- quaternions
+
+def _qmul(a, b):
+    """Hamilton products of (..., 4) quaternions (w, x, y, z), Blender's ``a @ b``."""
+    aw, av = a[..., :1], a[..., 1:]
+    bw, bv = b[..., :1], b[..., 1:]
+    w = aw * bw - np.sum(av * bv, axis=-1, keepdims=True)
+    v = aw * bv + bw * av + np.cross(av, bv)
+    return np.concatenate([w, v], axis=-1)
+
+
+def _qnormalize(q):
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm < 1e-12):
+        raise RigError("a quaternion channel is zero (0, 0, 0, 0): it is no rotation")
+    return q / norm
+
+
+def _qconj(q):
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _hemisphere(q, previous):
+    """Flip rows of (frames, 4) ``q`` so consecutive rows (and ``previous``) agree in sign."""
+    q = q.copy()
+    reference = previous if previous is not None else np.array([1.0, 0.0, 0.0, 0.0])
+    for row in range(len(q)):
+        if np.dot(q[row], reference) < 0.0:
+            q[row] = -q[row]
+        reference = q[row]
+    return q
+
+
+def _unwrap(angles, previous):
+    """Shift (frames, 3) Euler offsets by whole turns: the first row within (-pi, pi] (or
+    nearest ``previous``), each next row nearest the one before. A whole turn on one Euler
+    angle is the same rotation."""
+    angles = angles.copy()
+    reference = previous if previous is not None else np.zeros(angles.shape[1])
+    two_pi = 2.0 * np.pi
+    for row in range(len(angles)):
+        angles[row] -= two_pi * np.round((angles[row] - reference) / two_pi)
+        reference = angles[row]
+    return angles
+
+
+# --------------------------------------------------------------------------- offsets
+
+def offset_values(base, total, modes, layer_below=True, previous=None):
+    """The gaze layer's channel values that Combine with ``base`` into ``total``.
+
+    ``base`` and ``total`` are (frames, columns) arrays (or one row): consecutive channel
+    blocks, one per entry of ``modes`` (a bone's rotation mode -- any Euler order,
+    'QUATERNION', 'AXIS_ANGLE' -- or 'LOCATION'), 3 or 4 values each. ``layer_below``
+    (one flag, or one per block; see ``combine_below``) says whether the layer is
+    evaluated under the base (the base is the active action) or over it; it matters for
+    quaternions only. ``previous`` (one row of earlier layer values) keeps the new ones
+    continuous with it.
+
+    * Euler and location: ``total - base``; Euler offsets are moved by whole turns so the
+      first row is within (-pi, pi] (or nearest ``previous``) and every next one nearest
+      the row before (the rotations are the same, the keys do not jump);
+    * quaternion: ``total @ base^-1`` (layer below) or ``base^-1 @ total`` (above), both
+      normalized, kept in one hemisphere from frame to frame;
+    * axis-angle: Combine adds the four numbers, so ``total - base``, after turning
+      ``total`` into its equal (-angle, -axis) when its axis points away from ``base``'s.
+    """
+    one = np.ndim(total) == 1
+    base = np.atleast_2d(np.asarray(base, dtype=np.float64))
+    total = np.atleast_2d(np.asarray(total, dtype=np.float64))
+    if base.shape != total.shape:
+        raise RigError(f"base {base.shape} and total {total.shape} channel rows differ in shape")
+    if not (np.all(np.isfinite(base)) and np.all(np.isfinite(total))):
+        raise RigError("channel values must be finite numbers (no NaN or infinity)")
+    blocks = _blocks(modes, total.shape[1])
+    below = _per_block(layer_below, len(blocks), "layer_below")
+    prior = None if previous is None else np.asarray(previous, dtype=np.float64).ravel()
+    out = np.empty_like(total)
+    for (start, stop, kind), is_below in zip(blocks, below):
+        b, t = base[:, start:stop], total[:, start:stop]
+        p = None if prior is None else prior[start:stop]
+        if kind == "QUATERNION":
+            b, t = _qnormalize(b), _qnormalize(t)
+            layer = _qmul(t, _qconj(b)) if is_below else _qmul(_qconj(b), t)
+            out[:, start:stop] = _hemisphere(layer, p)
+        elif kind == "AXIS_ANGLE":
+            t = t.copy()
+            away = np.sum(t[:, 1:] * b[:, 1:], axis=1) < 0.0
+            t[away] = -t[away]
+            out[:, start:stop] = t - b
+        elif kind == "EULER":
+            out[:, start:stop] = _unwrap(t - b, p)
+        else:
+            out[:, start:stop] = t - b
+    return out[0] if one else out
+
+
+def compose_values(base, layer, modes, layer_below=True):
+    """What Blender shows for ``base`` Combined with ``layer`` (influence 1): the inverse of
+    ``offset_values``. Same shapes and arguments."""
+    base = np.asarray(base, dtype=np.float64)
+    layer = np.asarray(layer, dtype=np.float64)
+    one = base.ndim == 1
+    base, layer = np.atleast_2d(base), np.atleast_2d(layer)
+    if base.shape != layer.shape:
+        raise RigError(f"base {base.shape} and layer {layer.shape} channel rows differ in shape")
+    blocks = _blocks(modes, base.shape[1])
+    below = _per_block(layer_below, len(blocks), "layer_below")
+    out = np.empty_like(base)
+    for (start, stop, kind), is_below in zip(blocks, below):
+        b, g = base[:, start:stop], layer[:, start:stop]
+        if kind == "QUATERNION":
+            b, g = _qnormalize(b), _qnormalize(g)
+            out[:, start:stop] = _qmul(g, b) if is_below else _qmul(b, g)
+        else:
+            out[:, start:stop] = b + g
+    return out[0] if one else out
+
+
+# --------------------------------------------------------------------------- NLA arrangement
+
+def _has_slots(action):
+    return hasattr(action, "slots") and hasattr(action, "layers")
+
+
+def _strip_channels(strip, found):
+    if strip.mute:
+        return
+    if strip.type == "META":
+        for inner in strip.strips:
+            _strip_channels(inner, found)
+        return
+    action = strip.action
+    if action is None:
+        return
+    if _has_slots(action):
+        slot = strip.action_slot
+        fcurves = fcurves_of(_ActionTarget(action, slot)) if slot is not None else None
+    else:
+        fcurves = action.fcurves
+    for fcurve in fcurves or ():
+        if not fcurve.mute:
+            found.setdefault(fcurve.data_path, strip.name)
+
+
+def _track_channels(anim_data, skip=None):
+    """{data_path: strip name} animated by the enabled NLA tracks (but ``skip``)."""
+    found = {}
+    solo = [t for t in anim_data.nla_tracks if t.is_solo]
+    for track in anim_data.nla_tracks:
+        if track == skip or track.mute or (solo and not track.is_solo):
+            continue
+        for strip in track.strips:
+            _strip_channels(strip, found)
+    return found
+
+
+def _action_channels(armature):
+    """Data paths the active action animates (its assigned slot), muted curves left out."""
+    fcurves = fcurves_of(armature)
+    out = set()
+    for fcurve in fcurves or ():
+        if not fcurve.mute and not (fcurve.group is not None and fcurve.group.mute):
+            out.add(fcurve.data_path)
+    return out
+
+
+def _find_track(anim_data):
+    if anim_data is None:
+        return None
+    for track in anim_data.nla_tracks:
+        if track.name == TRACK_NAME:
+            return track
+    return None
+
+
+def _layer_of(track):
+    strip = track.strips[0] if len(track.strips) else None
+    if strip is None or strip.action is None:
+        return None
+    return GazeLayer(strip.action, track, strip,
+                     strip.action_slot if _has_slots(strip.action) else None)
+
+
+def _check_arrangement(armature, anim_data, track):
+    """Raise if the base motion would change, or the layer not show, once it is made."""
+    if anim_data.use_tweak_mode:
+        raise RigError(f"'{armature.name}' is in NLA tweak mode: leave it (Tab in the NLA editor) "
+                       "before putting a gaze layer over its motion")
+    solo = [t.name for t in anim_data.nla_tracks if t.is_solo and t != track]
+    if solo:
+        raise RigError(f"the NLA track '{solo[0]}' of '{armature.name}' is solo: the gaze layer "
+                       "would not play; turn solo off")
+    others = [t for t in anim_data.nla_tracks if t != track]
+    if not anim_data.use_nla and others:
+        raise RigError(f"the NLA of '{armature.name}' is off (its tracks are not played): turn it on "
+                       "in the NLA editor, or remove the tracks, before putting a gaze layer over its motion")
+    action = anim_data.action
+    if action is not None and anim_data.action_blend_type != "COMBINE":
+        if anim_data.action_influence != 1.0:
+            raise RigError(f"the action '{action.name}' of '{armature.name}' plays with influence "
+                           f"{anim_data.action_influence:.2f} and blend {anim_data.action_blend_type.title()}: "
+                           "the gaze layer needs it in Combine, which would change its motion; set its "
+                           "influence to 1 or its blend to Combine")
+        shared = _action_channels(armature) & set(_track_channels(anim_data, skip=track))
+        if shared:
+            path = sorted(shared)[0]
+            strip = _track_channels(anim_data, skip=track)[path]
+            raise RigError(f"the action '{action.name}' of '{armature.name}' and the NLA strip '{strip}' "
+                           f"both animate {path}: the gaze layer needs the action in Combine, which would "
+                           "add them instead of the action replacing the strip; push the action down "
+                           "or mute that track first")
+
+
+def _new_action(armature):
+    action = bpy.data.actions.new(f"{armature.name}{ACTION_SUFFIX}")
+    if hasattr(action, "id_root"):
+        action.id_root = "OBJECT"            # 4.2 legacy actions (gone in 5.0)
+    return action
+
+
+def _slot_for(action, armature):
+    """The gaze action's slot for ``armature`` (4.4+): its own slot, made if missing."""
+    if not _has_slots(action):
+        return None
+    identifier = "OB" + armature.name
+    for slot in action.slots:
+        if slot.identifier == identifier:
+            return slot
+    if len(action.slots) == 1 and action.slots[0].target_id_type in ("OBJECT", "UNSPECIFIED"):
+        return action.slots[0]
+    return action.slots.new(id_type="OBJECT", name=armature.name)
+
+
+def _setup_strip(strip, slot):
+    strip.blend_type = "COMBINE"
+    strip.extrapolation = "HOLD"
+    strip.use_auto_blend = False
+    strip.blend_in = strip.blend_out = 0.0
+    strip.use_animated_influence = False
+    strip.use_reverse = False
+    if slot is not None and strip.action_slot != slot:
+        strip.action_slot = slot
+
+
+def gaze_layer(armature, create=True):
+    """The armature's gaze layer: ``GazeLayer(action, track, strip, slot)``, or None.
+
+    Without ``create``, finds the track ``"Eye Servo Gaze"`` and its strip (None when
+    there is none, or its strip has no action) and changes nothing.
+
+    With ``create``, also makes what is missing and puts it in order: the action
+    ``"<armature> Gaze"`` (a slot for the armature on 4.4+), the track as the top NLA
+    track (a track left below others is moved up: recreated on top, keeping its mute
+    state and strip), one strip playing the action with blend Combine, extrapolation
+    Hold, no blend in/out, influence 1; and the active action (the base motion) in blend
+    Combine so that the layer under it shows (the blend it had is kept on the gaze
+    action, ``BASE_BLEND_PROPERTY``, for ``remove_gaze_layer``). Raises RigError, changing
+    nothing, when that would change the base motion or the layer would not play (tweak
+    mode, a solo track, the NLA off with tracks, a Replace action over tracks animating
+    the same channels, or with an influence below 1).
+    """
+    anim_data = armature.animation_data
+    track = _find_track(anim_data)
+    if not create:
+        return None if track is None else _layer_of(track)
+    if anim_data is None:
+        anim_data = armature.animation_data_create()
+    _check_arrangement(armature, anim_data, track)
+
+    layer = None if track is None else _layer_of(track)
+    action = layer.action if layer is not None else _new_action(armature)
+    slot = _slot_for(action, armature) if layer is None or layer.slot is None else layer.slot
+
+    if not anim_data.use_nla:
+        anim_data.use_nla = True           # no other track: nothing else starts playing
+    if anim_data.action is not None and anim_data.action_blend_type != "COMBINE":
+        if BASE_BLEND_PROPERTY not in action:
+            action[BASE_BLEND_PROPERTY] = anim_data.action_blend_type
+        anim_data.action_blend_type = "COMBINE"
+
+    tracks = anim_data.nla_tracks
+    if track is not None and track != tracks[len(tracks) - 1]:
+        muted = track.mute
+        tracks.remove(track)
+        track = None
+    else:
+        muted = track.mute if track is not None else False
+    if track is None:
+        track = tracks.new()
+        track.name = TRACK_NAME
+        track.mute = muted
+    strip = track.strips[0] if len(track.strips) else None
+    if strip is not None and strip.action != action:
+        track.strips.remove(strip)
+        strip = None
+    if strip is None:
+        start = int(np.floor(action.frame_range[0])) if _has_keys(action, slot) \
+            else bpy.context.scene.frame_current
+        strip = track.strips.new(TRACK_NAME, start, action)
+    _setup_strip(strip, slot)
+    layer = GazeLayer(action, track, strip, slot)
+    sync_strip(layer)
+    return layer
+
+
+def _has_keys(action, slot):
+    fcurves = fcurves_of(_ActionTarget(action, slot)) if _has_slots(action) else action.fcurves
+    return bool(fcurves) and any(len(f.keyframe_points) for f in fcurves)
+
+
+def sync_strip(layer):
+    """Make the strip play the gaze action's whole key range at its own frames (scale 1)."""
+    if not _has_keys(layer.action, layer.slot):
+        return
+    start, end = (float(v) for v in layer.action.frame_range)
+    strip = layer.strip
+    strip.scale = 1.0
+    strip.repeat = 1.0
+    if start > strip.action_frame_end:
+        strip.action_frame_end = end
+        strip.action_frame_start = start
+    else:
+        strip.action_frame_start = start
+        strip.action_frame_end = end
+    strip.frame_start_ui = start
+
+
+def combine_below(armature, data_paths):
+    """Per data path: True when the gaze layer is evaluated *under* the base for it.
+
+    True where the active action animates the channel (the active action is evaluated on
+    top of every NLA track), False where it does not (the base, if any, comes from tracks
+    below the layer). Raises RigError for a quaternion channel animated both by the active
+    action and by a track below: its layer could not be written as one offset.
+    """
+    anim_data = armature.animation_data
+    if anim_data is None:
+        return [False] * len(data_paths)
+    action_paths = _action_channels(armature) if anim_data.action is not None else set()
+    track_paths = _track_channels(anim_data, skip=_find_track(anim_data))
+    out = []
+    for path in data_paths:
+        below = path in action_paths
+        if below and path in track_paths and channel_mode(path) == "QUATERNION":
+            raise RigError(f"{path} is animated both by the action '{anim_data.action.name}' and by the "
+                           f"NLA strip '{track_paths[path]}': the gaze layer cannot go between them; "
+                           "push the action down or merge the motion into one action")
+        out.append(below)
+    return out
+
+
+@contextmanager
+def gaze_muted(armature, mute=True):
+    """Within the block the gaze track is muted (or unmuted); its state is put back after."""
+    track = _find_track(armature.animation_data)
+    if track is None:
+        yield None
+        return
+    before = track.mute
+    track.mute = mute
+    try:
+        yield track
+    finally:
+        track.mute = before
+
+
+# --------------------------------------------------------------------------- the base motion
+
+def _default(kind, index):
+    return _DEFAULTS[kind][index]
+
+
+def base_channels(armature, data_paths, frames, scene=None, exact=False):
+    """The base motion's values of ``data_paths`` at ``frames``: (frames, columns) float64.
+
+    What the layer combines with: the evaluated channels with the gaze track muted, where
+    a channel no base animates has its default value (0, or the identity quaternion; the
+    static pose the user set shows only while the layer is muted). When the base of every
+    channel is the active action alone (influence 1), its F-Curves are evaluated directly
+    (``FCurve.evaluate``: the same numbers Blender shows, checked bit for bit); otherwise,
+    or with ``exact``, each frame is evaluated with the gaze track muted (the scene's frame
+    is put back afterwards).
+    """
+    frames = np.asarray(frames, dtype=np.float64).ravel()
+    kinds = [channel_mode(path) for path in data_paths]
+    widths = [channel_width(kind) for kind in kinds]
+    out = np.empty((len(frames), sum(widths)))
+    column = 0
+    defaults = []
+    for kind, width in zip(kinds, widths):
+        defaults.extend(_default(kind, i) for i in range(width))
+    out[:] = np.array(defaults)
+
+    anim_data = armature.animation_data
+    if anim_data is None:
+        return out
+    track_paths = _track_channels(anim_data, skip=_find_track(anim_data))
+    action_paths = _action_channels(armature) if anim_data.action is not None else set()
+    animated = [path in track_paths or path in action_paths for path in data_paths]
+    fast = not exact and anim_data.action_influence == 1.0 and \
+        not any(path in track_paths for path in data_paths)
+    if fast:
+        fcurves = fcurves_of(armature)
+        for path, width in zip(data_paths, widths):
+            if path in action_paths:
+                for index in range(width):
+                    fcurve = fcurves.find(path, index=index)
+                    if fcurve is not None and not fcurve.mute:
+                        out[:, column + index] = [fcurve.evaluate(f) for f in frames]
+            column += width
+        return out
+
+    scene = scene or bpy.context.scene
+    original = (scene.frame_current, scene.frame_subframe)
+    try:
+        with gaze_muted(armature):
+            for row, frame in enumerate(frames):
+                whole = int(np.floor(frame))
+                scene.frame_set(whole, subframe=float(frame - whole))
+                evaluated = armature.evaluated_get(bpy.context.evaluated_depsgraph_get())
+                column = 0
+                for path, width, is_animated in zip(data_paths, widths, animated):
+                    if is_animated:
+                        out[row, column:column + width] = tuple(evaluated.path_resolve(path))
+                    column += width
+    finally:
+        scene.frame_set(original[0], subframe=original[1])
+    return out
+
+
+def base_pose_at(armature, frame, scene=None, bones=None):
+    """{bone: 4x4 armature-space matrix} of the base motion at ``frame`` (gaze track muted).
+
+    Evaluates the scene at ``frame`` with the gaze track muted and leaves the scene there
+    (the track's mute state is put back, the pose is not re-evaluated).
+    """
+    scene = scene or bpy.context.scene
+    with gaze_muted(armature):
+        whole = int(np.floor(frame))
+        scene.frame_set(whole, subframe=float(frame - whole))
+        evaluated = armature.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        names = bones if bones is not None else [b.name for b in evaluated.pose.bones]
+        return {name: np.array(evaluated.pose.bones[name].matrix) for name in names}
+
+
+# --------------------------------------------------------------------------- keys
+
+def _columns(data_paths, values, frames):
+    values = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    widths = [channel_width(channel_mode(path)) for path in data_paths]
+    if values.shape != (len(frames), sum(widths)):
+        raise RigError(f"{values.shape[0]} x {values.shape[1]} values for {len(frames)} frames and "
+                       f"{sum(widths)} channel values ({len(data_paths)} channels)")
+    return widths, values
+
+
+def write_layer_keys(armature, data_paths, frames, values, group_names=None,
+                     key_type="GENERATED", interpolation="LINEAR"):
+    """Key the layer's ``values`` (frames x columns, as ``offset_values`` gives) in the gaze action.
+
+    One channel block per data path (3 or 4 columns); within [min(frames), max(frames)]
+    the layer's keys of those channels are replaced (``keys.replace_keys``: keys outside
+    the range keep every bit), grouped by bone (or ``group_names``, one per path). Makes
+    the layer if missing (``gaze_layer``), then fits the strip to the action's key range.
+    The base action is not touched. Returns the ``GazeLayer``.
+    """
+    frames = np.asarray(frames, dtype=np.float64).ravel()
+    widths, values = _columns(data_paths, values, frames)
+    layer = gaze_layer(armature, create=True)
+    target = _ActionTarget(layer.action, layer.slot)
+    names = list(group_names) if group_names is not None else [_bone_of(p) for p in data_paths]
+    column = 0
+    for path, width, group in zip(data_paths, widths, names):
+        for index in range(width):
+            replace_keys(target, path, index, frames, values[:, column], group_name=group,
+                         key_type=key_type, interpolation=interpolation)
+            column += 1
+    sync_strip(layer)
+    return layer
+
+
+def key_totals(armature, data_paths, frames, totals, base=None, group_names=None, previous=None):
+    """Key the gaze layer so that the armature shows ``totals`` at ``frames``.
+
+    ``totals`` (frames x columns) are the channel values wanted (e.g. the servo's), in each
+    channel's own mode; ``base`` the base motion's at the same frames (default:
+    ``base_channels``). The layer values come from ``offset_values`` with the stacking
+    order of ``combine_below``. Returns (``GazeLayer``, layer values).
+    """
+    frames = np.asarray(frames, dtype=np.float64).ravel()
+    gaze_layer(armature, create=True)              # arrangement first: it decides the order
+    if base is None:
+        base = base_channels(armature, data_paths, frames)
+    modes = [channel_mode(path) for path in data_paths]
+    values = offset_values(base, totals, modes, combine_below(armature, data_paths), previous)
+    layer = write_layer_keys(armature, data_paths, frames, values, group_names)
+    return layer, values
+
+
+def layer_key_state(armature):
+    """``keys.channel_key_state`` of the gaze action ({} without a layer)."""
+    layer = gaze_layer(armature, create=False)
+    if layer is None:
+        return {}
+    return channel_key_state(_ActionTarget(layer.action, layer.slot))
+
+
+def read_layer_keys(armature, data_path, index=0):
+    """(frames, values) of one channel of the gaze action (empty arrays if none)."""
+    layer = gaze_layer(armature, create=False)
+    if layer is None:
+        return np.empty(0), np.empty(0)
+    from .keys import read_keys
+    return read_keys(_ActionTarget(layer.action, layer.slot), data_path, index)
+
+
+def remove_layer_keys(armature, data_paths, frame_start, frame_end, only_type="GENERATED"):
+    """Remove the layer's keys of ``data_paths`` in [frame_start, frame_end]; returns how many.
+
+    When the gaze action is left without keys the whole layer goes (``remove_gaze_layer``).
+    """
+    layer = gaze_layer(armature, create=False)
+    if layer is None:
+        return 0
+    target = _ActionTarget(layer.action, layer.slot)
+    removed = 0
+    for path in data_paths:
+        for index in range(channel_width(channel_mode(path))):
+            removed += remove_keys(target, path, index, frame_start, frame_end, only_type=only_type)
+    if not _has_keys(layer.action, layer.slot):
+        remove_gaze_layer(armature)
+    else:
+        sync_strip(layer)
+    return removed
+
+
+def remove_gaze_layer(armature):
+    """Remove the gaze track, and its action if nothing else uses it; give the active action
+    back the blend type it had. Returns True if there was a layer."""
+    anim_data = armature.animation_data
+    track = _find_track(anim_data)
+    if track is None:
+        return False
+    layer = _layer_of(track)
+    blend = None
+    if layer is not None:
+        blend = layer.action.get(BASE_BLEND_PROPERTY)
+    anim_data.nla_tracks.remove(track)
+    if blend and anim_data.action is not None:
+        anim_data.action_blend_type = blend
+    if layer is not None and layer.action.users == 0:
+        bpy.data.actions.remove(layer.action)
+    return True
