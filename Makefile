@@ -6,7 +6,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 EXTENSION_CLI = $(firstword $(wildcard $(VENV)/lib/python3.11/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py))
 
-.PHONY: test test-4.2 test-blender build demo scenarios bench venv clean
+.PHONY: test test-4.2 test-blender build demo scenarios bench venv clean mocap
 
 venv: $(VENV)/.ready
 
@@ -15,8 +15,16 @@ $(VENV)/.ready: requirements.txt
 	$(VENV)/bin/pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements.txt
 	touch $@
 
+# Motion capture for the tests: CMU clips from Debian's assimp-testmodels (installed when missing
+# and we are root; otherwise the BVH tests say they were skipped and why).
+BVH_CLIP = /usr/share/assimp/models/BVH/01_01.bvh
+mocap:
+	@[ -f $(BVH_CLIP) ] || [ "$$(id -u)" != 0 ] || { apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq assimp-testmodels >/dev/null; } || \
+		echo "warning: could not install assimp-testmodels: the BVH tests will be skipped"
+
 # The whole suite with the bpy wheel (tests/servo: numpy only; tests/blender: headless Blender).
-test: $(VENV)/.ready
+test: $(VENV)/.ready mocap
 	$(PY) -m pytest
 
 # The same suite with the Blender 4.2 LTS wheel, in its own venv.
@@ -53,8 +61,9 @@ clean:
 BLENDER ?= ../shared/tools/real-blender --xvfb
 EYE_SERVO_TRIALS ?= 10000
 
-test-blender:
+test-blender: mocap
 	home=$$(mktemp -d /tmp/eye-servo-blender.XXXXXX) && \
+	REAL_BLENDER_BIND="$$REAL_BLENDER_BIND:/usr/share/assimp" \
 	HOME=$$home BLENDER_USER_RESOURCES=$$home/blender EYE_SERVO_TRIALS=$(EYE_SERVO_TRIALS) \
 	REAL_BLENDER_ENV="$$REAL_BLENDER_ENV EYE_SERVO_TRIALS" \
 	$(BLENDER) --background --factory-startup --python-exit-code 1 \

@@ -1,10 +1,10 @@
 """The gaze layer: the servo's rotations as an NLA layer over motion that is already there.
 
 A walk keyed by hand or a motion-capture clip stays as it is; what the servo adds goes to
-its own action ``"<armature> Gaze"``, played by the NLA track ``"Eye Servo Gaze"`` with
-blend type Combine. Muting that track (``track.mute = True``) gives back the base motion
-bit for bit; unmuting gives base and gaze together. The base action's keys are never
-written.
+its own action ``"<armature> Gaze"``, played by the NLA track ``"Eye Servo Gaze"`` (one
+strip, blend Add by default, or Combine). Muting that track (``track.mute = True``) gives
+back the base motion bit for bit; unmuting gives base and gaze together. The base
+action's keys are never written.
 
 How Blender stacks it (checked on 4.2, 4.5 and 5.0, identical):
 
@@ -12,37 +12,50 @@ How Blender stacks it (checked on 4.2, 4.5 and 5.0, identical):
   appends at the top, ``nla_tracks.new(prev=track)`` just above ``track``. The active
   action (``AnimData.action``) is evaluated *last, on top of every track*, with
   ``action_blend_type`` and ``action_influence``. With the default Replace it hides
-  whatever the tracks below did to the channels it animates, so the layer could not
-  show; with Combine it is added over them. The active action is evaluated without time
-  mapping (its own F-Curve extrapolation and Cycles modifiers apply everywhere), whether
-  or not there are tracks, and with nothing under it a Combine action gives exactly its
-  own values: adding a muted track, or switching Replace to Combine over nothing, changes
-  no bit of the evaluated channels.
-* Combine, per channel kind (influence f): Euler angles, locations, axis-angle
-  components (all four, component by component) and other plain values add,
-  ``lower + f * upper``; scale multiplies, ``lower * upper ** f``; quaternions compose
-  ``normalize(lower) @ normalize(upper) ** f`` -- the lower quaternion on the left.
-  Add: ``lower + f * upper`` component by component (quaternions too, then normalized).
+  whatever the tracks below did to the channels it animates, so a layer under it could
+  not show; in Combine it is blended over them. The active action is evaluated without
+  time mapping (its F-Curve extrapolation and Cycles modifiers apply at every frame),
+  tracks or not. With nothing playing under it (no track, or all muted) the active
+  action gives exactly its own values, in Replace or in Combine.
+* Blend types, per channel kind (influence f; a channel starts from its default, 0 or
+  the identity quaternion -- axis-angle from (0, 0, 0, 0)):
+  Combine: Euler angles, locations and axis-angle (all four numbers) add,
+  ``lower + f * upper``; scale multiplies; quaternions compose
+  ``normalize(lower) @ pow(normalize(upper), f)`` -- the lower one on the left.
+  Add: ``lower + f * upper`` component by component, quaternions too (then normalized).
   Replace: ``lower + f * (upper - lower)`` (quaternions then normalized).
+* Combine's quaternion ``pow`` (``pow_qt_fl_normalized``) is done even at influence 1,
+  in float32, taking the angle from ``acos(w)``: a rotation within about 1e-3 rad of the
+  identity moves by up to 8.5e-4 rad (offsets below ~3e-4 rad vanish). This hits the upper
+  quaternion of every Combine blend that has something under it: the gaze offsets with a
+  Combine strip, and the base's own quaternions when the base is the active action in
+  Combine over an unmuted track. Add has no such step: the layer's quaternions are exact
+  to float precision (measured on the CMU clip: chain error 9.6e-6 with Combine, 2.2e-6
+  with Add over the active clip, 3e-7 with Add over the clip pushed down; a prototype
+  layered servo, gain 10, over frames 200-400 of the clip: image error up to 1.6e-3
+  with Combine, 9e-5 with Add). For
+  Euler, axis-angle and location channels Add and Combine are the same formula.
 * Slots (4.4+): an NLA strip plays one slot of its action, ``NlaStrip.action_slot``;
   ``track.strips.new(name, start, action)`` assigns the action's slot for the ID when it
   has one. An action may have only one layer (``Action.layers.new`` refuses a second
   one, 4.5 and 5.0), so the NLA is the only layering there is.
 
-The arrangement made here: the base motion stays the active action, switched to Combine
-(only where that changes nothing: no enabled track below animates a channel the action
-animates, influence 1); the gaze track is the top NLA track, right under it. So for the
-channels the active action animates the layer is *below* the base: a quaternion bone
-shows ``gaze @ base`` (the offset is applied on the parent's side); an Euler, axis-angle
-or location channel shows ``base + gaze``. A channel the active action does not animate
-(base motion pushed down into tracks, or no motion at all: the base is then the
-channel's default value) has the layer *above* it: ``base @ gaze``.
-``combine_below`` says which, per channel; ``offset_values`` computes the layer's values
-from the wanted totals, ``compose_values`` the other way.
+The arrangement made here (``gaze_layer``): the gaze track is the top NLA track. The base
+motion stays the active action; where it animates a channel of the layer it is switched
+to Combine (only where that changes nothing: no enabled track under it animates a
+channel it animates, influence 1), and for those channels the layer is *below* the base:
+a quaternion shows ``gaze @ base`` (the offset on the parent's side), an Euler,
+axis-angle or location channel ``base + gaze``. Where the active action does not animate
+the channel -- the base pushed down into a track (``push_down_base``), or no motion at
+all (the base is then the channel's default value) -- the layer is *above* it:
+``base @ gaze``. ``combine_below`` says which, per channel; ``offset_values`` computes
+the layer's values from the totals wanted, ``compose_values`` the other way. For
+quaternion rigs, ``push_down_base`` and blend Add are exact everywhere; the active
+action in Combine moves the base's near-identity quaternions while the layer plays.
 
 The F-Curves of the gaze action are written with ``keys.replace_keys`` and friends, which
-work on an ID's current action and slot; ``_ActionTarget`` is a stand-in ID that points
-them at the gaze action and its slot instead.
+work on an ID's current action and slot; ``layer_keys_target`` gives a stand-in ID that
+points them at the gaze action and its slot instead.
 """
 
 from contextlib import contextmanager
@@ -54,10 +67,12 @@ import numpy as np
 import bpy
 
 from .errors import RigError
-from .keys import channel_key_state, fcurves_of, remove_keys, replace_keys
+from .keys import channel_key_state, fcurves_of, read_keys, remove_keys, replace_keys
 
 TRACK_NAME = "Eye Servo Gaze"
 ACTION_SUFFIX = " Gaze"
+#: The blend of a new layer: Add (exact quaternions; the same as Combine for the rest).
+DEFAULT_BLEND = "ADD"
 #: Kept on the gaze action: the active action's blend type before the layer was made.
 BASE_BLEND_PROPERTY = "eye_servo_base_blend"
 
@@ -191,25 +206,42 @@ def _unwrap(angles, previous):
 
 # --------------------------------------------------------------------------- offsets
 
-def offset_values(base, total, modes, layer_below=True, previous=None):
-    """The gaze layer's channel values that Combine with ``base`` into ``total``.
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+BLENDS = ("COMBINE", "ADD")
+
+
+def _check_blend(blend):
+    if blend not in BLENDS:
+        raise RigError(f"the gaze layer blends with 'COMBINE' or 'ADD', not {blend!r}")
+
+
+def offset_values(base, total, modes, layer_below=True, previous=None, blend=DEFAULT_BLEND):
+    """The gaze layer's channel values that, blended with ``base``, give ``total``.
 
     ``base`` and ``total`` are (frames, columns) arrays (or one row): consecutive channel
     blocks, one per entry of ``modes`` (a bone's rotation mode -- any Euler order,
-    'QUATERNION', 'AXIS_ANGLE' -- or 'LOCATION'), 3 or 4 values each. ``layer_below``
-    (one flag, or one per block; see ``combine_below``) says whether the layer is
-    evaluated under the base (the base is the active action) or over it; it matters for
+    'QUATERNION', 'AXIS_ANGLE' -- or 'LOCATION'), 3 or 4 values each; ``base`` as the
+    F-Curves give it (``base_channels``). ``layer_below`` (one flag, or one per block; see
+    ``combine_below``) says whether the layer is evaluated under the base (the base is the
+    active action) or over it; ``blend`` is the strip's blend type. Both matter for
     quaternions only. ``previous`` (one row of earlier layer values) keeps the new ones
     continuous with it.
 
-    * Euler and location: ``total - base``; Euler offsets are moved by whole turns so the
-      first row is within (-pi, pi] (or nearest ``previous``) and every next one nearest
-      the row before (the rotations are the same, the keys do not jump);
-    * quaternion: ``total @ base^-1`` (layer below) or ``base^-1 @ total`` (above), both
-      normalized, kept in one hemisphere from frame to frame;
-    * axis-angle: Combine adds the four numbers, so ``total - base``, after turning
-      ``total`` into its equal (-angle, -axis) when its axis points away from ``base``'s.
+    * Euler and location: ``total - base`` (Combine and Add both add them); Euler offsets
+      are moved by whole turns so the first row is within (-pi, pi] (or nearest
+      ``previous``) and every next one nearest the row before (the same rotations, keys
+      that do not jump);
+    * axis-angle: both add the four numbers, so ``total - base``, after turning ``total``
+      into its equal (-angle, -axis) when its axis points away from ``base``'s;
+    * quaternion, Combine: the rotation offset ``total @ base^-1`` (layer below) or
+      ``base^-1 @ total`` (above), kept in one hemisphere from frame to frame;
+    * quaternion, Add: ``total @ base^-1 - (1, 0, 0, 0)`` (below: Add starts from the
+      identity), or ``total - base`` with ``total`` in ``base``'s hemisphere (above); Blender
+      normalizes the sum. Exact to float precision, where Combine's offset goes through
+      Blender's float32 ``pow_qt_fl_normalized`` (angle from ``acos(w)``), which loses
+      offsets below about 1e-3 rad (error up to 8.5e-4 rad, measured).
     """
+    _check_blend(blend)
     one = np.ndim(total) == 1
     base = np.atleast_2d(np.asarray(base, dtype=np.float64))
     total = np.atleast_2d(np.asarray(total, dtype=np.float64))
@@ -225,9 +257,16 @@ def offset_values(base, total, modes, layer_below=True, previous=None):
         b, t = base[:, start:stop], total[:, start:stop]
         p = None if prior is None else prior[start:stop]
         if kind == "QUATERNION":
-            b, t = _qnormalize(b), _qnormalize(t)
-            layer = _qmul(t, _qconj(b)) if is_below else _qmul(_qconj(b), t)
-            out[:, start:stop] = _hemisphere(layer, p)
+            nb, t = _qnormalize(b), _qnormalize(t)
+            if blend == "ADD" and not is_below:
+                t = np.where(np.sum(t * b, axis=1, keepdims=True) < 0.0, -t, t)
+                out[:, start:stop] = t - b
+                continue
+            layer = _qmul(t, _qconj(nb)) if is_below else _qmul(_qconj(nb), t)
+            if blend == "ADD":
+                out[:, start:stop] = _hemisphere(layer, None if p is None else p + _IDENTITY) - _IDENTITY
+            else:
+                out[:, start:stop] = _hemisphere(layer, p)
         elif kind == "AXIS_ANGLE":
             t = t.copy()
             away = np.sum(t[:, 1:] * b[:, 1:], axis=1) < 0.0
@@ -240,9 +279,10 @@ def offset_values(base, total, modes, layer_below=True, previous=None):
     return out[0] if one else out
 
 
-def compose_values(base, layer, modes, layer_below=True):
-    """What Blender shows for ``base`` Combined with ``layer`` (influence 1): the inverse of
-    ``offset_values``. Same shapes and arguments."""
+def compose_values(base, layer, modes, layer_below=True, blend=DEFAULT_BLEND):
+    """What Blender shows for ``base`` blended with ``layer`` (influence 1, float64): the
+    inverse of ``offset_values``. Same shapes and arguments."""
+    _check_blend(blend)
     base = np.asarray(base, dtype=np.float64)
     layer = np.asarray(layer, dtype=np.float64)
     one = base.ndim == 1
@@ -255,8 +295,12 @@ def compose_values(base, layer, modes, layer_below=True):
     for (start, stop, kind), is_below in zip(blocks, below):
         b, g = base[:, start:stop], layer[:, start:stop]
         if kind == "QUATERNION":
-            b, g = _qnormalize(b), _qnormalize(g)
-            out[:, start:stop] = _qmul(g, b) if is_below else _qmul(b, g)
+            if blend == "ADD":
+                out[:, start:stop] = _qmul(_qnormalize(_IDENTITY + g), _qnormalize(b)) if is_below \
+                    else _qnormalize(b + g)
+            else:
+                b, g = _qnormalize(b), _qnormalize(g)
+                out[:, start:stop] = _qmul(g, b) if is_below else _qmul(b, g)
         else:
             out[:, start:stop] = b + g
     return out[0] if one else out
@@ -327,8 +371,11 @@ def _layer_of(track):
                      strip.action_slot if _has_slots(strip.action) else None)
 
 
-def _check_arrangement(armature, anim_data, track):
-    """Raise if the base motion would change, or the layer not show, once it is made."""
+def _check_arrangement(armature, anim_data, track, switch):
+    """Raise if the base motion would change, or the layer not show, once it is made.
+
+    ``switch``: the active action is to go from its blend type to Combine.
+    """
     if anim_data.use_tweak_mode:
         raise RigError(f"'{armature.name}' is in NLA tweak mode: leave it (Tab in the NLA editor) "
                        "before putting a gaze layer over its motion")
@@ -340,21 +387,22 @@ def _check_arrangement(armature, anim_data, track):
     if not anim_data.use_nla and others:
         raise RigError(f"the NLA of '{armature.name}' is off (its tracks are not played): turn it on "
                        "in the NLA editor, or remove the tracks, before putting a gaze layer over its motion")
+    if not switch:
+        return
     action = anim_data.action
-    if action is not None and anim_data.action_blend_type != "COMBINE":
-        if anim_data.action_influence != 1.0:
-            raise RigError(f"the action '{action.name}' of '{armature.name}' plays with influence "
-                           f"{anim_data.action_influence:.2f} and blend {anim_data.action_blend_type.title()}: "
-                           "the gaze layer needs it in Combine, which would change its motion; set its "
-                           "influence to 1 or its blend to Combine")
-        shared = _action_channels(armature) & set(_track_channels(anim_data, skip=track))
-        if shared:
-            path = sorted(shared)[0]
-            strip = _track_channels(anim_data, skip=track)[path]
-            raise RigError(f"the action '{action.name}' of '{armature.name}' and the NLA strip '{strip}' "
-                           f"both animate {path}: the gaze layer needs the action in Combine, which would "
-                           "add them instead of the action replacing the strip; push the action down "
-                           "or mute that track first")
+    if anim_data.action_influence != 1.0:
+        raise RigError(f"the action '{action.name}' of '{armature.name}' plays with influence "
+                       f"{anim_data.action_influence:.2f} and blend {anim_data.action_blend_type.title()}: "
+                       "the gaze layer needs it in Combine, which would change its motion; set its "
+                       "influence to 1 or its blend to Combine")
+    below = _track_channels(anim_data, skip=track)
+    shared = _action_channels(armature) & set(below)
+    if shared:
+        path = sorted(shared)[0]
+        raise RigError(f"the action '{action.name}' of '{armature.name}' and the NLA strip '{below[path]}' "
+                       f"both animate {path}: the gaze layer needs the action in Combine, which would "
+                       "add them instead of the action replacing the strip; push the action down "
+                       "or mute that track first")
 
 
 def _new_action(armature):
@@ -377,8 +425,9 @@ def _slot_for(action, armature):
     return action.slots.new(id_type="OBJECT", name=armature.name)
 
 
-def _setup_strip(strip, slot):
-    strip.blend_type = "COMBINE"
+def _setup_strip(strip, slot, blend):
+    if strip.blend_type != blend:
+        strip.blend_type = blend
     strip.extrapolation = "HOLD"
     strip.use_auto_blend = False
     strip.blend_in = strip.blend_out = 0.0
@@ -388,7 +437,15 @@ def _setup_strip(strip, slot):
         strip.action_slot = slot
 
 
-def gaze_layer(armature, create=True):
+def _layer_paths(layer):
+    if layer is None:
+        return set()
+    fcurves = fcurves_of(_ActionTarget(layer.action, layer.slot)) if _has_slots(layer.action) \
+        else layer.action.fcurves
+    return {fcurve.data_path for fcurve in fcurves or ()}
+
+
+def gaze_layer(armature, create=True, blend=None, data_paths=()):
     """The armature's gaze layer: ``GazeLayer(action, track, strip, slot)``, or None.
 
     Without ``create``, finds the track ``"Eye Servo Gaze"`` and its strip (None when
@@ -397,40 +454,53 @@ def gaze_layer(armature, create=True):
     With ``create``, also makes what is missing and puts it in order: the action
     ``"<armature> Gaze"`` (a slot for the armature on 4.4+), the track as the top NLA
     track (a track left below others is moved up: recreated on top, keeping its mute
-    state and strip), one strip playing the action with blend Combine, extrapolation
-    Hold, no blend in/out, influence 1; and the active action (the base motion) in blend
-    Combine so that the layer under it shows (the blend it had is kept on the gaze
-    action, ``BASE_BLEND_PROPERTY``, for ``remove_gaze_layer``). Raises RigError, changing
-    nothing, when that would change the base motion or the layer would not play (tweak
-    mode, a solo track, the NLA off with tracks, a Replace action over tracks animating
-    the same channels, or with an influence below 1).
+    state and action), one strip playing the action with blend ``blend`` (a new layer:
+    ``DEFAULT_BLEND``, Add; else the layer's own is kept; see the module notes),
+    extrapolation Hold, no blend in/out, influence 1. If the active action (the base
+    motion) animates a channel of the layer (``data_paths`` or the layer's curves) it is
+    set to blend Combine, so that the layer under it shows (the blend it had is kept on
+    the gaze action, ``BASE_BLEND_PROPERTY``, for ``remove_gaze_layer``). Raises RigError,
+    changing nothing, when that would change the base motion or the layer would not play:
+    tweak mode, a solo track, the NLA off with tracks, a Replace action over tracks that
+    animate the same channels or with an influence below 1; or when ``blend`` differs
+    from the blend of a layer that already has keys (they would mean something else).
     """
     anim_data = armature.animation_data
     track = _find_track(anim_data)
     if not create:
         return None if track is None else _layer_of(track)
+    if blend is not None:
+        _check_blend(blend)
     if anim_data is None:
         anim_data = armature.animation_data_create()
-    _check_arrangement(armature, anim_data, track)
-
     layer = None if track is None else _layer_of(track)
+    if layer is not None and blend is not None and layer.strip.blend_type != blend \
+            and _has_keys(layer.action, layer.slot):
+        raise RigError(f"the gaze layer of '{armature.name}' has keys made for blend "
+                       f"{layer.strip.blend_type.title()}, not {blend.title()}: clear them first")
+    paths = set(data_paths) | _layer_paths(layer)
+    switch = anim_data.action is not None and anim_data.action_blend_type != "COMBINE" and \
+        bool(paths & _action_channels(armature))
+    _check_arrangement(armature, anim_data, track, switch)
+
+    if blend is None:
+        blend = layer.strip.blend_type if layer is not None and layer.strip.blend_type in BLENDS \
+            else DEFAULT_BLEND
     action = layer.action if layer is not None else _new_action(armature)
     slot = _slot_for(action, armature) if layer is None or layer.slot is None else layer.slot
 
     if not anim_data.use_nla:
         anim_data.use_nla = True           # no other track: nothing else starts playing
-    if anim_data.action is not None and anim_data.action_blend_type != "COMBINE":
+    if switch:
         if BASE_BLEND_PROPERTY not in action:
             action[BASE_BLEND_PROPERTY] = anim_data.action_blend_type
         anim_data.action_blend_type = "COMBINE"
 
     tracks = anim_data.nla_tracks
+    muted = track.mute if track is not None else False
     if track is not None and track != tracks[len(tracks) - 1]:
-        muted = track.mute
         tracks.remove(track)
         track = None
-    else:
-        muted = track.mute if track is not None else False
     if track is None:
         track = tracks.new()
         track.name = TRACK_NAME
@@ -443,10 +513,65 @@ def gaze_layer(armature, create=True):
         start = int(np.floor(action.frame_range[0])) if _has_keys(action, slot) \
             else bpy.context.scene.frame_current
         strip = track.strips.new(TRACK_NAME, start, action)
-    _setup_strip(strip, slot)
+    _setup_strip(strip, slot, blend)
     layer = GazeLayer(action, track, strip, slot)
     sync_strip(layer)
     return layer
+
+
+def push_down_base(armature, scene=None):
+    """Move the active action (the base motion) into its own NLA track; returns the track.
+
+    The track (named after the action) goes on top of the existing ones, where the active
+    action was evaluated; its strip plays the action at the scene's own frames (scale 1,
+    start = action start) over the scene's range and the action's key range together, with
+    the action's blend type and Hold extrapolation, so what plays does not change inside that
+    range (F-Curve extrapolation and Cycles modifiers included; outside it the ends are
+    held). The action and its keys are not touched; ``AnimData.action`` is then empty.
+    With the base below it, a gaze layer is above every channel: with blend Add its
+    quaternions are exact (``offset_values``) and nothing else is blended at all.
+    """
+    anim_data = armature.animation_data
+    action = anim_data.action if anim_data is not None else None
+    if action is None:
+        raise RigError(f"'{armature.name}' has no action to push down")
+    if anim_data.use_tweak_mode:
+        raise RigError(f"'{armature.name}' is in NLA tweak mode: leave it first")
+    if anim_data.action_influence != 1.0:
+        raise RigError(f"the action '{action.name}' plays with influence {anim_data.action_influence:.2f}: "
+                       "a pushed-down strip would play it differently; set its influence to 1")
+    layer = gaze_layer(armature, create=False)
+    if layer is not None and _has_keys(layer.action, layer.slot):
+        raise RigError(f"the gaze layer of '{armature.name}' has keys made over the action as it "
+                       "plays now: clear them before pushing the action down")
+    scene = scene or bpy.context.scene
+    first, last = (float(v) for v in action.frame_range)
+    start = float(min(scene.frame_start, np.floor(first)))
+    end = float(max(scene.frame_end, np.ceil(last), start + 1.0))
+    slot = anim_data.action_slot if _has_slots(action) else None
+    blend = anim_data.action_blend_type
+    if layer is not None and BASE_BLEND_PROPERTY in layer.action:
+        blend = layer.action[BASE_BLEND_PROPERTY]      # as it was before the layer
+        del layer.action[BASE_BLEND_PROPERTY]
+    track = anim_data.nla_tracks.new()
+    track.name = action.name
+    anim_data.action = None
+    strip = track.strips.new(action.name, int(start), action)
+    strip.use_sync_length = False
+    strip.scale = 1.0
+    strip.repeat = 1.0
+    strip.action_frame_end = end
+    strip.action_frame_start = start
+    strip.frame_start_ui = start
+    strip.blend_type = blend
+    strip.extrapolation = "HOLD"
+    strip.use_auto_blend = False
+    strip.blend_in = strip.blend_out = 0.0
+    if slot is not None and strip.action_slot != slot:
+        strip.action_slot = slot
+    if layer is not None:
+        gaze_layer(armature, create=True)          # back on top
+    return track
 
 
 def _has_keys(action, slot):
@@ -601,18 +726,19 @@ def _columns(data_paths, values, frames):
 
 
 def write_layer_keys(armature, data_paths, frames, values, group_names=None,
-                     key_type="GENERATED", interpolation="LINEAR"):
+                     key_type="GENERATED", interpolation="LINEAR", blend=None):
     """Key the layer's ``values`` (frames x columns, as ``offset_values`` gives) in the gaze action.
 
     One channel block per data path (3 or 4 columns); within [min(frames), max(frames)]
     the layer's keys of those channels are replaced (``keys.replace_keys``: keys outside
     the range keep every bit), grouped by bone (or ``group_names``, one per path). Makes
-    the layer if missing (``gaze_layer``), then fits the strip to the action's key range.
-    The base action is not touched. Returns the ``GazeLayer``.
+    the layer if missing and puts it in order (``gaze_layer``, with ``blend``), then fits
+    the strip to the action's key range. The base action is not touched. Returns the
+    ``GazeLayer``.
     """
     frames = np.asarray(frames, dtype=np.float64).ravel()
     widths, values = _columns(data_paths, values, frames)
-    layer = gaze_layer(armature, create=True)
+    layer = gaze_layer(armature, create=True, blend=blend, data_paths=data_paths)
     target = _ActionTarget(layer.action, layer.slot)
     names = list(group_names) if group_names is not None else [_bone_of(p) for p in data_paths]
     column = 0
@@ -625,22 +751,33 @@ def write_layer_keys(armature, data_paths, frames, values, group_names=None,
     return layer
 
 
-def key_totals(armature, data_paths, frames, totals, base=None, group_names=None, previous=None):
+def key_totals(armature, data_paths, frames, totals, base=None, group_names=None, previous=None,
+               blend=None):
     """Key the gaze layer so that the armature shows ``totals`` at ``frames``.
 
     ``totals`` (frames x columns) are the channel values wanted (e.g. the servo's), in each
     channel's own mode; ``base`` the base motion's at the same frames (default:
     ``base_channels``). The layer values come from ``offset_values`` with the stacking
-    order of ``combine_below``. Returns (``GazeLayer``, layer values).
+    order of ``combine_below`` and the layer's blend (``blend`` for a new layer, default
+    ``DEFAULT_BLEND``). Returns (``GazeLayer``, layer values).
     """
     frames = np.asarray(frames, dtype=np.float64).ravel()
-    gaze_layer(armature, create=True)              # arrangement first: it decides the order
+    # the arrangement first: it decides the order
+    layer = gaze_layer(armature, create=True, blend=blend, data_paths=data_paths)
     if base is None:
         base = base_channels(armature, data_paths, frames)
     modes = [channel_mode(path) for path in data_paths]
-    values = offset_values(base, totals, modes, combine_below(armature, data_paths), previous)
+    values = offset_values(base, totals, modes, combine_below(armature, data_paths), previous,
+                           blend=layer.strip.blend_type)
     layer = write_layer_keys(armature, data_paths, frames, values, group_names)
     return layer, values
+
+
+def layer_keys_target(layer):
+    """A stand-in ID for ``keys``' functions (``replace_keys``, ``remove_keys``,
+    ``read_keys``, ``channel_key_state``...) that reads and writes the gaze action and its
+    slot, e.g. to key other curves (the image error) into the layer instead of the base."""
+    return _ActionTarget(layer.action, layer.slot)
 
 
 def layer_key_state(armature):
@@ -656,7 +793,6 @@ def read_layer_keys(armature, data_path, index=0):
     layer = gaze_layer(armature, create=False)
     if layer is None:
         return np.empty(0), np.empty(0)
-    from .keys import read_keys
     return read_keys(_ActionTarget(layer.action, layer.slot), data_path, index)
 
 
