@@ -19,8 +19,8 @@ $(VENV)/.ready: requirements.txt
 # and we are root; otherwise the BVH tests say they were skipped and why).
 BVH_CLIP = /usr/share/assimp/models/BVH/01_01.bvh
 mocap:
-	@[ -f $(BVH_CLIP) ] || [ "$$(id -u)" != 0 ] || { apt-get update -qq && \
-		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq assimp-testmodels >/dev/null; } || \
+	@[ -f $(BVH_CLIP) ] || [ "$$(id -u)" != 0 ] || { apt-get update -qq -o DPkg::Lock::Timeout=300 && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq -o DPkg::Lock::Timeout=300 assimp-testmodels >/dev/null; } || \
 		echo "warning: could not install assimp-testmodels: the BVH tests will be skipped"
 
 # The whole suite with the bpy wheel (tests/servo: numpy only; tests/blender: headless Blender).

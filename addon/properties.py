@@ -86,6 +86,9 @@ class EyeServoRig(bpy.types.PropertyGroup):
                                description="Draw the desired (red) and current (green) features when looking through the eye camera")
     use_scene_range: BoolProperty(name="Scene Range", default=True,
                                   description="Bake and clear over the scene's frame range")
+    use_layer: BoolProperty(name="Layer Over Motion", default=False,
+                            description="Bake the gaze as an NLA layer over the motion the rig already has (a walk, motion capture): "
+                                        "its keys stay untouched, and muting the 'Eye Servo Gaze' track gives them back")
     bake_start: IntProperty(name="Start", default=1, description="First frame to bake when not using the scene range")
     bake_end: IntProperty(name="End", default=250, description="Last frame to bake when not using the scene range")
     targets: CollectionProperty(type=EyeServoTarget)

@@ -41,7 +41,8 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
         start, end = _range(self, context)
         armature = active_armature(context)
         try:
-            self._bake = Bake(context.scene, armature, start, end, context.evaluated_depsgraph_get)
+            self._bake = Bake(context.scene, armature, start, end, context.evaluated_depsgraph_get,
+                              layer=armature.eye_servo.use_layer)
         except RigError as exc:
             armature.eye_servo.status = str(exc)
             self.report({"ERROR"}, str(exc))
@@ -58,7 +59,9 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
         bake = self._bake
         bake.finish()
         active_armature(context).eye_servo.status = ""
-        self.report({"INFO"}, f"Baked {len(bake.frames)} frames ({'own kinematics' if bake.use_model else 'depsgraph: ' + bake.blocker})")
+        how = "own kinematics" if bake.use_model else "depsgraph: " + bake.blocker
+        where = ", as the 'Eye Servo Gaze' layer" if bake.layer else ""
+        self.report({"INFO"}, f"Baked {len(bake.frames)} frames ({how}{where})")
         return {"FINISHED"}
 
     def execute(self, context):

@@ -55,6 +55,7 @@ class EYE_SERVO_PT_bake(EyeServoPanel, bpy.types.Panel):
             row.prop(settings, "bake_start")
             row.prop(settings, "bake_end")
             start, end = settings.bake_start, settings.bake_end
+        layout.prop(settings, "use_layer")
         row = layout.row(align=True)
         bake = row.operator("eye_servo.bake", icon="REC")
         bake.frame_start, bake.frame_end = start, end

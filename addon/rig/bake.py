@@ -1,5 +1,9 @@
 """Bake: step the servo over a frame range and key every chain channel each frame.
 
+With ``layer`` the chain moves over the motion it already has (a walk, a BVH clip): the
+servo integrates offsets on top of the base pose of every frame, and the keys go to the gaze
+layer (``layer.py``: an NLA track above the base action), never into the base action.
+
 The chain's state stays in arrays during the bake; where the servo may use its own
 forward kinematics (``RigSession.model_blocker``), only the scene's other animation is
 evaluated per frame (the armature is not re-evaluated), otherwise the pose is written
@@ -24,7 +28,7 @@ class Bake:
     ``exact`` takes the depsgraph path even where the chain's own kinematics would do.
     """
 
-    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False):
+    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False, layer=False):
         if frame_end < frame_start:
             raise RigError(f"the bake range is empty (start {frame_start} is after end {frame_end})")
         self.scene = scene
@@ -41,6 +45,13 @@ class Bake:
         self.labels = None
         self.state = None
         self.previous = None
+        self.layer = layer
+        self.offsets = None            # layer mode: q minus the base q
+        self._unmute = None
+        if layer:
+            from .layer import gaze_muted
+            self._unmute = gaze_muted(armature)      # the bake reads the base motion alone
+            self._unmute.__enter__()
 
     @property
     def use_model(self):
@@ -67,6 +78,8 @@ class Bake:
         frame = self.frames[self.position]
         self.scene.frame_set(frame)
         depsgraph = self.depsgraph_of()
+        if self.layer:
+            return self._advance_layered(frame, depsgraph)
         if self.state is None:
             self.state = self.session.read_state()
             outcome = self.session.step(self.state, depsgraph, 0.0)
@@ -87,9 +100,52 @@ class Bake:
         self.errors.append(error)
         self.position += 1
 
+    def _advance_layered(self, frame, depsgraph):
+        base = self.session.read_state()               # the base motion's pose at this frame
+        state = base.copy()
+        if self.offsets is None:
+            self.offsets = np.zeros(base.q.size)
+            outcome = self.session.step(state, depsgraph, 0.0)
+            error = outcome.error
+        else:
+            state.q = base.q + self.offsets
+            if not self.use_model:
+                state.write()
+                depsgraph.update()
+            outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=self.offsets)
+            state = outcome.state
+            self.offsets = state.q - base.q
+            error = self._measure_after(state, outcome.primitives)
+        if self.labels is None:
+            self.labels = outcome.labels
+        elif outcome.labels != self.labels:
+            raise RigError(f"the targets changed during the bake at frame {frame}")
+        self.state = state
+        self.previous = state.channels(self.previous)
+        self.channel_rows.append([v for _, values in self.previous for v in values])
+        self.errors.append(error)
+        self.position += 1
+
+    def _finish_layered(self, frames, values):
+        from .layer import key_totals, layer_keys_target
+        self._release()
+        paths = [path for path, _ in self.previous]
+        names = (self.session.chain.bones + [self.session.chain.bones[0]])[:len(paths)]
+        layer, _ = key_totals(self.armature, paths, frames, values, group_names=names)
+        write_error_properties(layer_keys_target(layer), frames, np.array(self.errors), self.labels, owner=self.armature)
+
+    def _release(self):
+        if self._unmute is not None:
+            self._unmute.__exit__(None, None, None)
+            self._unmute = None
+
     def finish(self):
         """Write the keys of the whole range and go back to the frame the bake started from."""
         frames = np.array(self.frames[:self.position], dtype=float)
+        if self.layer:
+            self._finish_layered(frames, np.array(self.channel_rows))
+            self.scene.frame_set(self.original_frame)
+            return
         values = np.array(self.channel_rows)
         column = 0
         names = self.session.chain.bones + [self.session.chain.bones[0]]
@@ -102,19 +158,27 @@ class Bake:
         self.scene.frame_set(self.original_frame)
 
     def cancel(self):
+        self._release()
         self.scene.frame_set(self.original_frame)
 
 
 def clear_baked_keys(armature, frame_start, frame_end):
-    """Remove the generated keys of the chain's channels and of the error properties in the range."""
+    """Remove the generated keys of the chain's channels and of the error properties in the range,
+    in the armature's action and in its gaze layer (which goes when it is left empty)."""
+    from .layer import remove_layer_keys
     chain = build_chain(armature, armature.eye_servo)
     removed = 0
+    paths = []
     for name, mode in zip(chain.bones, chain.rotation_modes):
         path = f'pose.bones["{name}"].{rotation_data_path(mode)}'
+        paths.append(path)
         for index in range(4 if mode in ("QUATERNION", "AXIS_ANGLE") else 3):
             removed += remove_keys(armature, path, index, frame_start, frame_end)
+        paths.append(f'pose.bones["{name}"].location')
         for index in range(3):
             removed += remove_keys(armature, f'pose.bones["{name}"].location', index, frame_start, frame_end)
-    for prop in [k for k in armature.keys() if k.startswith(ERROR_PROPERTY)]:
-        removed += remove_keys(armature, f'["{prop}"]', 0, frame_start, frame_end)
+    properties = [f'["{k}"]' for k in armature.keys() if k.startswith(ERROR_PROPERTY)]
+    for prop in properties:
+        removed += remove_keys(armature, prop, 0, frame_start, frame_end)
+    removed += remove_layer_keys(armature, paths + properties, frame_start, frame_end)
     return removed

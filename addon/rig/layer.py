@@ -807,7 +807,8 @@ def remove_layer_keys(armature, data_paths, frame_start, frame_end, only_type="G
     target = _ActionTarget(layer.action, layer.slot)
     removed = 0
     for path in data_paths:
-        for index in range(channel_width(channel_mode(path))):
+        width = 1 if path.startswith("[") else channel_width(channel_mode(path))     # a custom property: one number
+        for index in range(width):
             removed += remove_keys(target, path, index, frame_start, frame_end, only_type=only_type)
     if not _has_keys(layer.action, layer.slot):
         remove_gaze_layer(armature)

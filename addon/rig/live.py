@@ -58,20 +58,22 @@ def key_frame(armature, state, frame, error, labels, previous=None):
     return channels
 
 
-def write_error_properties(armature, frames, errors, labels):
+def write_error_properties(target, frames, errors, labels, owner=None):
     """Key the image error (norm and components) as custom properties of the armature.
 
     ``errors`` is (frames, rows); the Graph Editor then shows the error against frame
-    (the paper's Figure 4).
+    (the paper's Figure 4). ``target`` is where the keys go (the armature, or the gaze
+    layer's stand-in), ``owner`` the armature holding the properties (default: ``target``).
     """
+    owner = target if owner is None else owner
     errors = np.atleast_2d(errors)
     norms = np.linalg.norm(errors, axis=1)
-    armature[ERROR_PROPERTY] = float(norms[-1])
-    replace_keys(armature, f'["{ERROR_PROPERTY}"]', 0, frames, norms, group_name="Eye Servo error")
+    owner[ERROR_PROPERTY] = float(norms[-1])
+    replace_keys(target, f'["{ERROR_PROPERTY}"]', 0, frames, norms, group_name="Eye Servo error")
     for row, label in enumerate(labels):
         name = f"{ERROR_PROPERTY}_{row}_{label}"
-        armature[name] = float(errors[-1, row])
-        replace_keys(armature, f'["{name}"]', 0, frames, errors[:, row], group_name="Eye Servo error")
+        owner[name] = float(errors[-1, row])
+        replace_keys(target, f'["{name}"]', 0, frames, errors[:, row], group_name="Eye Servo error")
 
 
 def _report(armature, message):

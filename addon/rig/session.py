@@ -127,12 +127,14 @@ class RigSession:
         armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
         return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
 
-    def step(self, state, depsgraph, dt, use_model=False, with_readings=False):
+    def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
         use from the depsgraph); otherwise the depsgraph must already show ``state``.
         ``dt`` 0 measures only (no motion). ``with_readings`` adds per-target view fractions.
+        ``motion_q``: the joint coordinates the moving-target estimate sees as the servo's own
+        motion (over a base motion: the layer's offsets, so the base counts as a disturbance).
         """
         J, R_wc, origin = self._camera_and_jacobian(state, depsgraph, use_model)
         primitives = read_targets(self.settings, self.intrinsics, depsgraph, self.spheres)
@@ -142,7 +144,8 @@ class RigSession:
             return StepOutcome(state, task.error, task.labels, reading.targets, None, primitives)
         q = state.q
         H = task.interaction @ J
-        velocity = self.motion.update(task.error, H, q, dt) if self.motion is not None else None
+        own = q if motion_q is None else motion_q
+        velocity = self.motion.update(task.error, H, own, dt) if self.motion is not None else None
         try:
             result = servo_step(H, task.error, q, dt, self.limits, self.law, self.chain.weights, velocity)
         except ServoError as exc:

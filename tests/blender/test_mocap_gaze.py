@@ -1,0 +1,113 @@
+"""Gaze layered over motion capture (the next issue's locomotion as an external module): the CMU
+clip plays, the character looks at a ball while it walks, the clip's keys stay byte-identical
+and muting the gaze track gives the untouched clip back."""
+
+import os
+
+import addon_utils
+import bpy
+import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
+
+from addon.rig.bake import Bake
+from addon.rig.keys import channel_key_state
+from addon.rig.layer import TRACK_NAME
+from rigs import add_ball
+
+CLIP = "/usr/share/assimp/models/BVH/01_01.bvh"
+
+
+@pytest.fixture
+def bvh(empty_scene):
+    if not os.path.exists(CLIP):
+        pytest.skip(f"{CLIP} is missing: install Debian's assimp-testmodels (make mocap)")
+    addon_utils.enable("io_anim_bvh", default_set=True)
+    bpy.ops.import_anim.bvh(filepath=CLIP, global_scale=0.056, rotate_mode="NATIVE", update_scene_fps=True,
+                            update_scene_duration=True)
+    yield bpy.context.active_object
+    addon_utils.disable("io_anim_bvh", default_set=True)
+
+
+def test_gaze_over_mocap_converges_and_keeps_the_clip(bvh):
+    scene = bpy.context.scene
+    armature = bvh
+    scene.render.fps = 30                               # 4 clip frames a scene frame: a brisk walk
+    scene.frame_set(100)
+    hips = armature.matrix_world @ armature.pose.bones["Hips"].head
+    ball = add_ball(scene, (hips.x + 0.4, hips.y - 4.0, hips.z + 0.5))
+    bpy.context.view_layer.objects.active = armature
+    assert bpy.ops.eye_servo.setup(eye_bone="Head", root_bone="LowerBack") == {"FINISHED"}
+    settings = armature.eye_servo
+    settings.gain = 6.0
+    ball.select_set(True)
+    bpy.ops.eye_servo.target_add(kind="POINT")
+    clip_keys = channel_key_state(armature)
+    bake = Bake(scene, armature, 100, 220, bpy.context.evaluated_depsgraph_get, layer=True)
+    while not bake.done:
+        bake.advance()
+    bake.finish()
+    # the clip's own keys: byte-identical
+    after = channel_key_state(armature)
+    assert after.keys() == clip_keys.keys()
+    for channel, rows in clip_keys.items():
+        assert after[channel].tobytes() == rows.tobytes(), channel
+    # the gaze converges while the body walks under it
+    camera = settings.camera
+    errors = []
+    for frame in range(100, 221, 5):
+        scene.frame_set(frame)
+        v = world_to_camera_view(scene, camera, ball.matrix_world.translation)
+        errors.append(np.hypot(v.x - 0.5, v.y - 0.5))
+    assert errors[0] > 0.02
+    assert max(errors[-8:]) < 5e-3, errors
+    # muting the gaze track gives the untouched clip back
+    track = armature.animation_data.nla_tracks[TRACK_NAME]
+    scene.frame_set(200)
+    with_gaze = np.array([np.array(b.matrix) for b in armature.pose.bones])
+    track.mute = True
+    scene.frame_set(199)
+    scene.frame_set(200)
+    muted = np.array([np.array(b.matrix) for b in armature.pose.bones])
+    action = armature.animation_data.action
+    expected = {fc.data_path + str(fc.array_index): fc.evaluate(200) for fc in keyed_fcurves(armature, action)}
+    got = {fc.data_path + str(fc.array_index): armature.path_resolve(fc.data_path)[fc.array_index] for fc in keyed_fcurves(armature, action)}
+    assert all(abs(expected[k] - got[k]) < 1e-6 for k in expected)
+    head = [b.name for b in armature.pose.bones].index("Head")
+    assert np.abs(muted[head] - with_gaze[head]).max() > 1e-3      # the gaze had turned the head
+
+
+def keyed_fcurves(armature, action):
+    from addon.rig.keys import fcurves_of
+    return [fc for fc in fcurves_of(armature) if fc.data_path.startswith("pose.bones")]
+
+
+def test_layer_bake_and_clear_from_the_operators(bvh):
+    """What the panel does: Layer Over Motion on, Bake Gaze, then Clear Gaze Keys takes the layer away."""
+    scene = bpy.context.scene
+    armature = bvh
+    scene.frame_set(100)
+    hips = armature.matrix_world @ armature.pose.bones["Hips"].head
+    ball = add_ball(scene, (hips.x - 0.5, hips.y - 4.0, hips.z + 0.4))
+    bpy.context.view_layer.objects.active = armature
+    assert bpy.ops.eye_servo.setup(eye_bone="Head", root_bone="Spine") == {"FINISHED"}
+    ball.select_set(True)
+    bpy.ops.eye_servo.target_add(kind="POINT")
+    armature.eye_servo.use_layer = True
+    armature.eye_servo.gain = 6.0
+    scene.render.fps = 30
+    clip_keys = channel_key_state(armature)
+    action = armature.animation_data.action
+    assert bpy.ops.eye_servo.bake(frame_start=100, frame_end=160) == {"FINISHED"}
+    track = armature.animation_data.nla_tracks.get(TRACK_NAME)
+    assert track is not None and len(track.strips) == 1
+    assert armature.animation_data.action == action
+    assert all(channel_key_state(armature)[c].tobytes() == rows.tobytes() for c, rows in clip_keys.items())
+    scene.frame_set(160)
+    v = world_to_camera_view(scene, armature.eye_servo.camera, ball.matrix_world.translation)
+    assert np.hypot(v.x - 0.5, v.y - 0.5) < 5e-3
+    assert bpy.ops.eye_servo.clear(frame_start=100, frame_end=160) == {"FINISHED"}
+    assert armature.animation_data.nla_tracks.get(TRACK_NAME) is None
+    after = channel_key_state(armature)
+    assert after.keys() == clip_keys.keys()
+    assert all(after[c].tobytes() == rows.tobytes() for c, rows in clip_keys.items())
