@@ -12,6 +12,11 @@ from bpy.props import (
     IntProperty, PointerProperty, StringProperty,
 )
 
+APPROACHES = (
+    ("TWO_PHASE", "Walk, Then Look",
+     "The paper's strategy: centre the sphere while walking toward it, then match its size (the body does not lean in)"),
+    ("DIRECT", "All at Once", "Centre and size from the start: the chain may lean toward the sphere before the root walks"),
+)
 TARGET_KINDS = [
     ("POINT", "Point", "See the object's origin at the desired position"),
     ("SPHERE", "Sphere", "See the object's bounding sphere centred at the desired position with the desired apparent size"),
@@ -47,6 +52,35 @@ class EyeServoTarget(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Enabled", default=True, description="Servo on this target")
 
 
+BEHAVIOR_MODES = (("IDLE", "Idle", "No target: the rest motion plays"),
+                  ("ATTEND", "Attend", "Looking at the target on top of the stack"))
+BEHAVIOR_SUBS = (("NONE", "-", "Idle: no sub-state"),
+                 ("GAZE", "Gaze", "Turning toward the target until its error is below the threshold"),
+                 ("DWELL", "Dwell", "Looking at the target for the dwell time"),
+                 ("RELEASE", "Release", "Letting the target go before the next one"))
+
+
+class EyeServoBehavior(bpy.types.PropertyGroup):
+    """Passive perception (section 5.2): targets entering the view are stacked and looked at in turn."""
+
+    enabled: BoolProperty(name="Passive Perception", default=False,
+                          description="Look only at targets that enter the field of view, newest first, each until it has "
+                                      "been seen for the dwell time; between them, go back to the rest motion")
+    threshold: FloatProperty(name="Seen Below", default=0.01, min=1e-4, soft_max=0.2, precision=4,
+                             description="Image error (fraction of the image) below which the target counts as looked at")
+    dwell_time: FloatProperty(name="Dwell", default=1.0, min=0.0, soft_max=10.0, unit="TIME_ABSOLUTE",
+                              description="How long a target is looked at, once seen, before it is released")
+    release_time: FloatProperty(name="Release", default=0.3, min=0.0, soft_max=5.0, unit="TIME_ABSOLUTE",
+                                description="Pause after a release before the next target is looked at")
+    rearm_time: FloatProperty(name="Re-arm", default=0.5, min=0.0, soft_max=10.0, unit="TIME_ABSOLUTE",
+                              description="How long a released target must leave the view before it can draw the eye again")
+    mode: EnumProperty(name="State", items=BEHAVIOR_MODES, default="IDLE", description="Top-level state of the behaviour")
+    sub: EnumProperty(name="Sub-state", items=BEHAVIOR_SUBS, default="NONE", description="Sub-state while attending")
+    active: IntProperty(name="Looking At", default=-1, min=-1, description="Index of the target looked at (-1: none)")
+    state: StringProperty(name="Machine State", default="",
+                          description="The state machine's data (stack, timers, seen targets), as JSON; empty: start afresh")
+
+
 class EyeServoRig(bpy.types.PropertyGroup):
     """The Eye Servo settings of one armature."""
 
@@ -68,6 +102,14 @@ class EyeServoRig(bpy.types.PropertyGroup):
                               description="Anticipate the target's own motion, so a moving target is tracked without lag")
     use_root_translation: BoolProperty(name="Walk", default=False,
                                        description="Let the root bone translate (locomotion) as well as the chain rotate")
+    approach: EnumProperty(name="Approach", default="TWO_PHASE", items=APPROACHES,
+                           description="With Walk on and a sphere target: how the eye gets close enough to see it as big as wanted")
+    thigh_left: StringProperty(name="Left Thigh", description="Walk: the left leg's upper bone (its child is the shin); empty: the feet are not stepped")
+    shin_left: StringProperty(name="Left Shin", description="Walk: the left leg's lower bone; its tail is the ankle")
+    thigh_right: StringProperty(name="Right Thigh", description="Walk: the right leg's upper bone")
+    shin_right: StringProperty(name="Right Shin", description="Walk: the right leg's lower bone; its tail is the ankle")
+    step_length: FloatProperty(name="Step Length", default=0.3, min=0.05, soft_max=1.0, unit="LENGTH",
+                               description="Walk: distance between successive footholds (left to right)")
     body_weight: FloatProperty(name="Body Weight", default=0.3, min=0.001, soft_max=10.0,
                                description="How readily the root bone turns, against the eye (the weights vary geometrically along the chain)")
     eye_weight: FloatProperty(name="Eye Weight", default=3.0, min=0.001, soft_max=10.0,
@@ -92,6 +134,7 @@ class EyeServoRig(bpy.types.PropertyGroup):
     bake_start: IntProperty(name="Start", default=1, description="First frame to bake when not using the scene range")
     bake_end: IntProperty(name="End", default=250, description="Last frame to bake when not using the scene range")
     targets: CollectionProperty(type=EyeServoTarget)
+    behavior: PointerProperty(type=EyeServoBehavior)
     active_target: IntProperty(name="Active Target", default=0, min=0)
     status: StringProperty(name="Status", description="The last problem found, in plain words (empty when all is well)")
     error_norm: FloatProperty(name="Image Error", default=0.0,
@@ -99,7 +142,7 @@ class EyeServoRig(bpy.types.PropertyGroup):
     last_frame: IntProperty(name="Last Frame", default=-1, description="Frame of the last live servo step (internal)")
 
 
-CLASSES = (EyeServoTarget, EyeServoRig)
+CLASSES = (EyeServoTarget, EyeServoBehavior, EyeServoRig)
 
 
 def register():

@@ -5,6 +5,7 @@ from mathutils import Matrix
 
 from ..addon.rig.chain import bone_chain, build_chain
 from ..addon.rig.errors import RigError
+from ..addon.rig.walk import LEG_PROPERTIES, guess_legs
 from ..addon.rig.session import RigSession, frame_time_step
 from .common import active_armature, armature_poll
 
@@ -84,6 +85,11 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
                 bpy.data.objects.remove(camera)
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        if not any(getattr(settings, prop) for prop in LEG_PROPERTIES):
+            legs = guess_legs(armature)                  # the walk steps these legs (Walk on)
+            if legs is not None:
+                for prop, name in zip(LEG_PROPERTIES, legs):
+                    setattr(settings, prop, name)
         self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom")
         return {"FINISHED"}
 

@@ -1,8 +1,8 @@
 """The sidebar panels (View3D > Sidebar > Eye Servo) and the eye-view overlay."""
 
-from . import control, overlay, rig, targets
+from . import behavior, control, overlay, rig, targets
 
-CLASSES = rig.CLASSES + targets.CLASSES + control.CLASSES
+CLASSES = rig.CLASSES + targets.CLASSES + control.CLASSES + behavior.CLASSES
 
 
 def register():

@@ -23,9 +23,6 @@ class EYE_SERVO_PT_control(EyeServoPanel, bpy.types.Panel):
         if settings.limit_method == "REDUNDANCY":
             sub.prop(settings, "rho1")
         col.prop(settings, "feedforward")
-        col.prop(settings, "use_root_translation")
-        if settings.use_root_translation:
-            col.prop(settings, "walk_speed")
         sub = col.column(align=True)
         sub.prop(settings, "eye_weight")
         sub.prop(settings, "body_weight")
@@ -41,7 +38,7 @@ class EYE_SERVO_PT_control(EyeServoPanel, bpy.types.Panel):
 class EYE_SERVO_PT_bake(EyeServoPanel, bpy.types.Panel):
     bl_label = "Bake"
     bl_idname = "EYE_SERVO_PT_bake"
-    bl_order = 3
+    bl_order = 4
 
     def draw_rig(self, context, armature, settings):
         layout = self.layout

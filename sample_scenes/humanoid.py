@@ -40,7 +40,7 @@ from mathutils import Matrix, Vector
 CHAINS = ("5DOF", "9DOF", "12DOF")
 #: The servoed chain, root first, eye last.
 CHAIN_BONES = ("root", "abdomen", "spine", "neck", "head", "eye")
-BODY_BONES = ("thigh.L", "thigh.R", "shin.L", "shin.R",
+BODY_BONES = ("thigh.L", "thigh.R", "shin.L", "shin.R", "foot.L", "foot.R",
               "upper_arm.L", "upper_arm.R", "forearm.L", "forearm.R")
 
 SKIN = (0.87, 0.66, 0.52, 1.0)
@@ -56,12 +56,14 @@ BONES = {
     "neck": ((0, 0, 1.45), (0, 0, 1.55), "spine", True),
     "head": ((0, 0, 1.55), (0, 0, 1.75), "neck", True),
     "eye": ((0, -0.115, 1.66), (0, -0.165, 1.66), "head", False),
-    "thigh.L": ((0.09, 0, 0.93), (0.1, -0.01, 0.5), "root", False),
-    "shin.L": ((0.1, -0.01, 0.5), (0.1, 0.0, 0.08), "thigh.L", True),
+    # soft knees (21 degrees): a leg that can step forward and back with the hips at this height
+    "thigh.L": ((0.09, 0, 0.93), (0.1, -0.08, 0.5), "root", False),
+    "shin.L": ((0.1, -0.08, 0.5), (0.1, 0.0, 0.08), "thigh.L", True),
+    "foot.L": ((0.1, 0.0, 0.08), (0.1, -0.15, 0.03), "shin.L", True),
     "upper_arm.L": ((0.2, 0, 1.42), (0.22, 0.0, 1.13), "spine", False),
     "forearm.L": ((0.22, 0.0, 1.13), (0.23, -0.03, 0.88), "upper_arm.L", True),
 }
-for _side in ("thigh", "shin", "upper_arm", "forearm"):
+for _side in ("thigh", "shin", "foot", "upper_arm", "forearm"):
     _h, _t, _p, _c = BONES[_side + ".L"]
     BONES[_side + ".R"] = ((-_h[0], _h[1], _h[2]), (-_t[0], _t[1], _t[2]),
                            _p.replace(".L", ".R") if _p.endswith(".L") else _p, _c)
@@ -178,9 +180,6 @@ def _body_parts():
                 extra(bm, h, t)
         return build
 
-    def foot(bm, h, t):
-        _add_box(bm, (t[0], t[1] - 0.06, 0.04), (0.09, 0.24, 0.08))
-
     def hand(bm, h, t):
         _add_ellipsoid(bm, (t[0], t[1], t[2] - 0.07), (0.03, 0.05, 0.08), 8, 6)
 
@@ -193,7 +192,9 @@ def _body_parts():
     }
     for s in ("L", "R"):
         parts[f"thigh.{s}"] = limb(f"thigh.{s}", 0.075, 0.055)
-        parts[f"shin.{s}"] = limb(f"shin.{s}", 0.052, 0.04, foot)
+        parts[f"shin.{s}"] = limb(f"shin.{s}", 0.052, 0.04)
+        ankle = BONES[f"shin.{s}"][1]
+        parts[f"foot.{s}"] = lambda bm, a=ankle: _add_box(bm, (a[0], a[1] - 0.06, 0.04), (0.09, 0.24, 0.08))
         parts[f"upper_arm.{s}"] = limb(f"upper_arm.{s}", 0.045, 0.038)
         parts[f"forearm.{s}"] = limb(f"forearm.{s}", 0.037, 0.03, hand)
     return parts

@@ -51,7 +51,7 @@ from sample_scenes.addon_loader import load_addon  # noqa: E402
 from sample_scenes.imaging import read_png, render_camera_png, strip_png  # noqa: E402
 from sample_scenes.plot import line_plot_png, write_png  # noqa: E402
 
-SCENARIOS = ("tracking", "painting")
+SCENARIOS = ("tracking", "painting", "approach", "passive")
 ERROR = "eye_servo_error"
 
 TRACKING_FRAMES = (1, 120)
@@ -521,12 +521,26 @@ def run_painting(out):
 
 def summary(name, figures):
     keys = {"tracking": ("error_frame1", "error_frame40", "decay_deviation", "steady_lag_no_ff", "steady_lag_ff"),
-            "painting": ("corner_error_max", "corner_error_frame1", "converged_frame", "rows", "frames")}[name]
+            "painting": ("corner_error_max", "corner_error_frame1", "converged_frame", "rows", "frames"),
+            "approach": ("error_frame1", "error_end", "converged_frame", "walked_m", "lean_two_phase_deg",
+                         "lean_direct_deg", "steps", "unreached", "planted_slip_mm", "ankle_target_error_mm"),
+            "passive": ("frames", "pushes", "releases", "gaze_order", "dwell_error_max", "clip_identical")}[name]
     parts = []
     for key in keys:
         value = figures[key]
         parts.append(f"{key}={value:.3g}" if isinstance(value, float) else f"{key}={value}")
     return f"scenario {name}: " + " ".join(parts)
+
+
+def runner(name):
+    """The ``run_*`` function of a scenario (the later experiments have modules of their own)."""
+    if name == "approach":
+        from sample_scenes.approach import run_approach
+        return run_approach
+    if name == "passive":
+        from sample_scenes.passive import run_passive
+        return run_passive
+    return {"tracking": run_tracking, "painting": run_painting}[name]
 
 
 def main(argv=None):
@@ -541,7 +555,7 @@ def main(argv=None):
     results = {}
     for name in names:
         folder = os.path.join(out, name)
-        results[name] = {"tracking": run_tracking, "painting": run_painting}[name](folder)
+        results[name] = runner(name)(folder)
         print(summary(name, results[name]), flush=True)
     print(f"scenarios: wrote {', '.join(names)} under {os.path.abspath(out)}")
     return 0

@@ -20,6 +20,10 @@ from .keys import remove_keys, replace_keys
 from .live import ERROR_PROPERTY, write_error_properties
 from .pose import rotation_data_path
 from .session import RigSession, frame_time_step
+from .walk import foot_of, leg_bones, step_feet
+
+#: Passive perception: keyed each frame with the index of the target looked at (-1: at rest).
+ACTIVE_PROPERTY = "eye_servo_active"
 
 
 class Bake:
@@ -46,7 +50,17 @@ class Bake:
         self.state = None
         self.previous = None
         self.layer = layer
+        self.walk = None
+        if armature.eye_servo.use_root_translation:
+            leg_bones(armature, armature.eye_servo)      # a leg set wrong is refused before anything changes
         self.offsets = None            # layer mode: q minus the base q
+        self.perception = None         # passive perception: which target the eye servos now
+        self.rest_q = None
+        self.active_rows = []
+        if armature.eye_servo.behavior.enabled:
+            from .behavior import Perception, reset
+            reset(armature.eye_servo.behavior)           # a bake starts the behaviour afresh
+            self.perception = Perception(armature.eye_servo, self.session.intrinsics, self.dt)
         self._unmute = None
         if layer:
             from .layer import gaze_muted
@@ -65,8 +79,28 @@ class Bake:
     def progress(self):
         return self.position / len(self.frames)
 
+    def _check_labels(self, frame, labels):
+        if self.perception is not None:
+            self.labels = ("gaze",)                        # the active target changes: one row, its error
+        elif self.labels is None:
+            self.labels = labels
+        elif labels != self.labels:
+            raise RigError(f"the targets changed during the bake at frame {frame}")
+
+    def _behavior_error(self, error):
+        """Passive perception keys the error the behaviour sees (view fractions, the target looked at,
+        before the frame's step; 0 at rest) and which target it is."""
+        if self.perception is None:
+            return error
+        active = self.perception.active if self.position > 0 else None
+        self.active_rows.append(-1 if active is None else active)
+        seen = self.perception.errors[active] if active is not None else None
+        return np.array([seen if seen is not None else 0.0])
+
     def _measure_after(self, state, primitives):
         """The error seen at this frame with ``state`` (what the frame will show)."""
+        if not primitives:
+            return np.zeros(0)                             # resting (passive perception): nothing to see
         if self.use_model:
             return self.session.measure_with_model(state, primitives)
         state.write()
@@ -82,19 +116,19 @@ class Bake:
             return self._advance_layered(frame, depsgraph)
         if self.state is None:
             self.state = self.session.read_state()
+            self.rest_q = self.state.q.copy()            # passive perception rests in the starting pose
             outcome = self.session.step(self.state, depsgraph, 0.0)
             error = outcome.error
         else:
             if not self.use_model:
                 self.state.write()
                 depsgraph.update()
-            outcome = self.session.step(self.state, depsgraph, self.dt, use_model=self.use_model)
+            outcome = self.session.step(self.state, depsgraph, self.dt, use_model=self.use_model,
+                                        select=self.perception, rest_q=self.rest_q)
             self.state = outcome.state
             error = self._measure_after(self.state, outcome.primitives)
-        if self.labels is None:
-            self.labels = outcome.labels
-        elif outcome.labels != self.labels:
-            raise RigError(f"the targets changed during the bake at frame {frame}")
+        self._check_labels(frame, outcome.labels)
+        error = self._behavior_error(error)
         self.previous = self.state.channels(self.previous)
         self.channel_rows.append([v for _, values in self.previous for v in values])
         self.errors.append(error)
@@ -112,14 +146,13 @@ class Bake:
             if not self.use_model:
                 state.write()
                 depsgraph.update()
-            outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=self.offsets)
+            outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=self.offsets,
+                                        select=self.perception, rest_q=base.q)
             state = outcome.state
             self.offsets = state.q - base.q
             error = self._measure_after(state, outcome.primitives)
-        if self.labels is None:
-            self.labels = outcome.labels
-        elif outcome.labels != self.labels:
-            raise RigError(f"the targets changed during the bake at frame {frame}")
+        self._check_labels(frame, outcome.labels)
+        error = self._behavior_error(error)
         self.state = state
         self.previous = state.channels(self.previous)
         self.channel_rows.append([v for _, values in self.previous for v in values])
@@ -133,6 +166,16 @@ class Bake:
         names = (self.session.chain.bones + [self.session.chain.bones[0]])[:len(paths)]
         layer, _ = key_totals(self.armature, paths, frames, values, group_names=names)
         write_error_properties(layer_keys_target(layer), frames, np.array(self.errors), self.labels, owner=self.armature)
+        self._key_active(layer_keys_target(layer), frames)
+
+    def _key_active(self, target, frames):
+        """Passive perception: save the machine's state on the rig, key which target was looked at."""
+        if self.perception is None:
+            return
+        self.perception.save()
+        self.armature[ACTIVE_PROPERTY] = int(self.active_rows[-1])
+        replace_keys(target, f'["{ACTIVE_PROPERTY}"]', 0, frames, np.array(self.active_rows, dtype=float),
+                     group_name="Eye Servo error", interpolation="CONSTANT")
 
     def _release(self):
         if self._unmute is not None:
@@ -154,7 +197,11 @@ class Bake:
                 replace_keys(self.armature, path, index, frames, values[:, column], group_name=name)
                 column += 1
         write_error_properties(self.armature, frames, np.array(self.errors), self.labels)
+        self._key_active(self.armature, frames)
         self.state.write()
+        self.walk = None
+        if self.session.translation_columns.size and self.armature.eye_servo.use_root_translation:
+            self.walk = step_feet(self.scene, self.armature, frames)     # None when no legs are set
         self.scene.frame_set(self.original_frame)
 
     def cancel(self):
@@ -177,8 +224,17 @@ def clear_baked_keys(armature, frame_start, frame_end):
         paths.append(f'pose.bones["{name}"].location')
         for index in range(3):
             removed += remove_keys(armature, f'pose.bones["{name}"].location', index, frame_start, frame_end)
-    properties = [f'["{k}"]' for k in armature.keys() if k.startswith(ERROR_PROPERTY)]
+    properties = [f'["{k}"]' for k in armature.keys() if k.startswith(ERROR_PROPERTY) or k == ACTIVE_PROPERTY]
     for prop in properties:
         removed += remove_keys(armature, prop, 0, frame_start, frame_end)
     removed += remove_layer_keys(armature, paths + properties, frame_start, frame_end)
+    try:
+        legs = leg_bones(armature, armature.eye_servo) or ()
+    except RigError:
+        legs = ()
+    feet = [foot_of(armature, shin) for _, shin in legs]
+    for name in [bone for leg in legs for bone in leg] + [foot for foot in feet if foot]:
+        mode = armature.pose.bones[name].rotation_mode
+        for index in range(4 if mode in ("QUATERNION", "AXIS_ANGLE") else 3):
+            removed += remove_keys(armature, f'pose.bones["{name}"].{rotation_data_path(mode)}', index, frame_start, frame_end)
     return removed

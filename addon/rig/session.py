@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, servo_step
+from ..servo.approach import approach_step, viewing_distance
 from .chain import build_chain
 from .errors import RigError
 from .kinematics import ChainModel, camera_frame, chain_jacobian
@@ -95,6 +96,10 @@ class RigSession:
         self.motion = TargetMotion() if settings.feedforward else None
         self.spheres = SphereCache()
         self.model = None
+        # Walking toward a sphere target: the two-phase strategy (servo/approach.py)
+        self.translation_columns = np.array([i for i, d in enumerate(self.chain.dofs) if d.kind == "LOCATION"], dtype=int)
+        self.phase = "FOCUS"
+        self.approach = None                  # the last step's Approach (phase, distance, goal)
 
     def model_blocker(self):
         """None if ``ChainModel`` may replace the depsgraph for this rig, else why not."""
@@ -127,7 +132,7 @@ class RigSession:
         armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
         return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
 
-    def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None):
+    def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
@@ -135,24 +140,69 @@ class RigSession:
         ``dt`` 0 measures only (no motion). ``with_readings`` adds per-target view fractions.
         ``motion_q``: the joint coordinates the moving-target estimate sees as the servo's own
         motion (over a base motion: the layer's offsets, so the base counts as a disturbance).
+        ``select(primitives, R_wc, origin)``: the targets to servo on now (a behaviour, e.g.
+        ``behavior.Perception``); when it returns none the chain goes back toward ``rest_q``.
         """
         J, R_wc, origin = self._camera_and_jacobian(state, depsgraph, use_model)
         primitives = read_targets(self.settings, self.intrinsics, depsgraph, self.spheres)
+        if select is not None and dt > 0.0:
+            primitives = select(primitives, R_wc, origin)
+            if not primitives:
+                return self._rest_step(state, dt, rest_q)
         reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics, with_readings)
         task = reading.task
         if dt <= 0.0:
             return StepOutcome(state, task.error, task.labels, reading.targets, None, primitives)
         q = state.q
-        H = task.interaction @ J
+        error, interaction, walk = self._two_phase(task, primitives, J, R_wc, origin)
+        H = interaction @ J
         own = q if motion_q is None else motion_q
-        velocity = self.motion.update(task.error, H, own, dt) if self.motion is not None else None
+        velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
         try:
-            result = servo_step(H, task.error, q, dt, self.limits, self.law, self.chain.weights, velocity)
+            result = servo_step(H, error, q, dt, self.limits, self.law, self.chain.weights, velocity, walk)
         except ServoError as exc:
             raise RigError(str(exc)) from None
         new_state = state.copy()
         new_state.q = q + result.velocity * dt
         return StepOutcome(new_state, task.error, task.labels, reading.targets, result, primitives)
+
+    def _rest_step(self, state, dt, rest_q):
+        """No target to look at: back toward ``rest_q`` as exp(-gain t), within the speed limits."""
+        new_state = state.copy()
+        if rest_q is not None:
+            q = state.q
+            move = (np.asarray(rest_q) - q) * min(1.0, self.law.gain * dt)
+            bound = self.limits.max_velocity * dt
+            new_state.q = q + np.clip(move, -bound, bound)
+        self.reset_motion()
+        return StepOutcome(new_state, np.zeros(0), (), [], None, [])
+
+    def _two_phase(self, task, primitives, J, R_wc, origin):
+        """The rows the law uses and the approach velocity (``servo/approach.py``).
+
+        With the root's translations free and a sphere target, the sphere's size row is left
+        out while the eye walks toward it (FOCUS); the error reported stays the complete one.
+        """
+        if self.translation_columns.size == 0 or self.settings.approach != "TWO_PHASE":
+            return task.error, task.interaction, None
+        row = 0
+        for p in primitives:
+            rows = {"POINT": 2, "SPHERE": 3, "SPHERE_CENTRE": 2}.get(p.kind, 8)
+            if p.kind == "SPHERE":
+                try:
+                    goal = viewing_distance(p.radius, p.desired_size)
+                    self.approach = approach_step(self.phase, J, R_wc, origin, p.points[0], goal, self.translation_columns,
+                                                  self.settings.walk_speed, self.settings.gain)
+                except ServoError as exc:
+                    raise RigError(f"{p.label}: {exc}") from None
+                self.phase = self.approach.phase
+                if self.phase == "COMPLETE":
+                    return task.error, task.interaction, None
+                keep = np.ones(task.error.size, dtype=bool)
+                keep[row + 2] = False                     # the size row waits for the COMPLETE phase
+                return task.error[keep], task.interaction[keep], self.approach.velocity
+            row += rows
+        return task.error, task.interaction, None
 
     def measure_with_model(self, state, primitives):
         """The error seen with ``state`` by the own kinematics, the targets as already read."""

@@ -6,7 +6,9 @@ the task error decreases as exp(-lambda t):
 
     e1 = C e,  J1 = C H          (eq. 6; C = U_m^T from the SVD of H, m = rank H)
     q'1 = J1^+ (-lambda e1 - (1 - lambda dt) C ds/dt)   main task (eq. 1-2)
-    q'  = q'1 + secondary         NONE, GRADIENT (eq. 7-8) or REDUNDANCY (eq. 9-12)
+    q'2 = (I - J1^+ J1) z         a secondary task z of the caller (eq. 1's second term), e.g.
+                                  walking toward a target (``approach.py``)
+    q'  = q'1 + q'2 + avoidance   NONE, GRADIENT (eq. 7-8) or REDUNDANCY (eq. 9-12)
 
 then the final guarantee of ``saturation.py`` (joint and speed limits never crossed).
 
@@ -116,8 +118,13 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
     return H, error, q, scale, feature_velocity
 
 
-def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None):
-    """Joint velocity q' for one step of length dt (see the module docstring)."""
+def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,
+               secondary_velocity=None):
+    """Joint velocity q' for one step of length dt (see the module docstring).
+
+    ``secondary_velocity`` z (n,): a joint velocity wanted by a secondary task; only its
+    projection on the (weighted) null space of J1 is done, so the main task is unaffected.
+    """
     if limits is None:
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
     H, error, q, scale, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
@@ -144,12 +151,24 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         primary *= scale
         kernel = scale[:, None] * kernel
 
+    wanted = None                                          # the caller's secondary task, in Ker J1
+    if secondary_velocity is not None:
+        z = np.asarray(secondary_velocity, dtype=float)
+        if z.shape != (n,) or not np.isfinite(z).all():
+            raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
+        if m < n:                                          # weighted projector D K K^T D^-1 on Ker J1
+            unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
+            wanted = kernel @ (Vt[m:] @ unscaled)
+
     secondary = None
     critical = None
+    moving = primary if wanted is None else primary + wanted
     if settings.method == "REDUNDANCY":
-        secondary, critical = redundancy_velocity(q, primary, kernel, limits, settings.rho, settings.rho1, dt)
+        secondary, critical = redundancy_velocity(q, moving, kernel, limits, settings.rho, settings.rho1, dt)
     elif settings.method == "GRADIENT" and m < n:
         secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (Vt[m:].T, scale))
+    if wanted is not None:
+        secondary = wanted if secondary is None else wanted + secondary
     velocity = primary if secondary is None else primary + secondary
     if critical is None:
         critical = np.zeros(n, dtype=bool)
