@@ -4,7 +4,8 @@ For every armature whose ``eye_servo.live`` is on: when the frame advances by on
 (playback), read the targets at this frame, run one servo step with dt = frame step /
 fps, write the pose and, if ``record`` is on, key it. When the frame jumps (scrubbing,
 jumping to the start), re-read the pose at that frame and start again from it without
-integrating. Errors go to the rig's ``status`` (and the console once per message); the
+integrating. With passive perception on, the behaviour picks the target each frame (its
+state is saved on the rig every frame; jumping to the scene's start resets it). Errors go to the rig's ``status`` (and the console once per message); the
 handler never raises.
 """
 
@@ -27,6 +28,8 @@ class LiveRig:
         self.frame = frame
         self.signature = signature
         self.previous_channels = None
+        self.perception = None         # passive perception (behavior.Perception) when it is on
+        self.rest_q = state.q.copy()   # where passive perception rests: the pose it started from
 
 
 _rigs = {}
@@ -44,7 +47,8 @@ def settings_signature(armature):
     s = armature.eye_servo
     return (s.camera.name if s.camera else "", s.root_bone, s.eye_bone, s.gain, s.limit_method, s.rho, s.rho1,
             s.feedforward, s.use_root_translation, s.body_weight, s.eye_weight, s.body_speed, s.eye_speed,
-            s.walk_speed, len(s.targets))
+            s.walk_speed, len(s.targets), s.approach, s.behavior.enabled, s.behavior.threshold,
+            s.behavior.dwell_time, s.behavior.release_time, s.behavior.rearm_time)
 
 
 def key_frame(armature, state, frame, error, labels, previous=None):
@@ -97,7 +101,12 @@ def servo_live_rig(armature, scene, depsgraph):
         session = RigSession(armature, scene)
         state = session.read_state()
         outcome = session.step(state, depsgraph, 0.0)
-        _rigs[key] = LiveRig(session, state, frame, signature)
+        entry = _rigs[key] = LiveRig(session, state, frame, signature)
+        if settings.behavior.enabled:
+            from .behavior import Perception, reset as reset_behavior
+            if frame == scene.frame_start:
+                reset_behavior(settings.behavior)      # back to the start: the behaviour starts afresh
+            entry.perception = Perception(settings, session.intrinsics, frame_time_step(scene))
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return
     session = entry.session
@@ -105,10 +114,13 @@ def servo_live_rig(armature, scene, depsgraph):
     if not use_model:
         entry.state.write()
         depsgraph.update()
-    outcome = session.step(entry.state, depsgraph, frame_time_step(scene), use_model=use_model)
+    outcome = session.step(entry.state, depsgraph, frame_time_step(scene), use_model=use_model,
+                           select=entry.perception, rest_q=entry.rest_q)
     entry.state = outcome.state
     entry.frame = frame
     entry.state.write()
+    if entry.perception is not None:
+        entry.perception.save()
     settings.error_norm = float(np.linalg.norm(outcome.error))
     if settings.record:
         entry.previous_channels = key_frame(armature, entry.state, frame, outcome.error, outcome.labels, entry.previous_channels)

@@ -11,7 +11,7 @@ import pytest
 from rigs import rig_with_ball
 
 PANELS = ["EYE_SERVO_PT_rig", "EYE_SERVO_PT_chain", "EYE_SERVO_PT_status", "EYE_SERVO_PT_targets",
-          "EYE_SERVO_PT_control", "EYE_SERVO_PT_bake"]
+          "EYE_SERVO_PT_control", "EYE_SERVO_PT_walk", "EYE_SERVO_PT_behavior", "EYE_SERVO_PT_bake"]
 
 
 def draw(panel_name, context):
@@ -54,6 +54,25 @@ def test_panels_draw_for_no_rig_a_rig_and_broken_data(empty_scene):
     assert any("'gone'" in t for t in all_labels(armature, scene))
     armature.eye_servo.camera = None
     assert any("No eye camera" in t for t in all_labels(armature, scene))
+
+
+def test_behaviour_panel_shows_the_state_whatever_it_holds(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    behavior = armature.eye_servo.behavior
+    texts = all_labels(armature, scene)
+    assert "State: Idle" in texts and "Looking at: nothing (rest motion)" in texts and "Stack (top first): empty" in texts
+    behavior.state = '{"mode": "ATTEND", "sub": "GAZE", "stack": [0], "timer": 0, "seen": [false], "away": [0], "was_visible": [true]}'
+    behavior.mode, behavior.sub, behavior.active = "ATTEND", "GAZE", 0
+    texts = all_labels(armature, scene)
+    assert "State: Attend / Gaze" in texts and f"Looking at: {ball.name}" in texts and f"Stack (top first): {ball.name}" in texts
+    behavior.state = "not json"                                          # broken data: shown, not raised
+    behavior.active = 7                                                  # a target that is gone
+    texts = all_labels(armature, scene)
+    assert "Stack (top first): ?" in texts and "Looking at: nothing (rest motion)" in texts
+    for prop in ("thigh_left", "shin_left", "thigh_right", "shin_right"):
+        setattr(armature.eye_servo, prop, "")
+    assert any(t.startswith("No legs") for t in all_labels(armature, scene))
 
 
 def test_chain_panel_lists_every_dof_with_its_limit_bar(empty_scene):

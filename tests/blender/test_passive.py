@@ -85,3 +85,27 @@ def test_bad_thresholds_are_refused_in_plain_words():
         params_of(SimpleNamespace(threshold=0.0, dwell_time=1.0, release_time=0.3, rearm_time=0.5))
     with pytest.raises(RigError, match="dwell_time must not be negative"):
         params_of(SimpleNamespace(threshold=0.01, dwell_time=-1.0, release_time=0.3, rearm_time=0.5))
+
+
+def test_live_playback_runs_the_behaviour(empty_scene):
+    """Live on, no rest motion: playing looks at the balls in view one after the other."""
+    setup = P.build_passive()
+    arm = setup.armature
+    arm.animation_data_clear()                                  # live writes the pose itself
+    settings = arm.eye_servo
+    settings.use_layer = False
+    settings.live = True
+    scene = setup.scene
+    looked_at = []
+    scene.frame_set(1)
+    for frame in range(2, 160):
+        scene.frame_set(frame)
+        assert settings.status == ""
+        looked_at.append(settings.behavior.active)
+    order = [a for i, a in enumerate(looked_at) if a >= 0 and (i == 0 or looked_at[i - 1] != a)]
+    assert order[:2] == [2, 1]                                   # newest first, then the one below it
+    state = json.loads(settings.behavior.state)
+    assert state["seen"][2]                                      # released, saved on the rig
+    scene.frame_set(1)                                           # back to the start: afresh
+    assert settings.behavior.state == "" and settings.behavior.mode == "IDLE" and settings.behavior.active == -1
+    settings.live = False
