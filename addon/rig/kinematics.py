@@ -19,9 +19,24 @@ says when it is not (inherit options, a scene that depends on the chain's pose).
 import numpy as np
 
 from ..servo import BLENDER_TO_CAMERA, camera_jacobian
+from ..servo.kinematics import camera_twist_jacobian
 
 UNIT = np.eye(3)
 AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _elemental_parts():
+    """Per axis k: the rotation about k by angle t is FIXED[k] + cos t COSINE[k] + sin t SINE[k]."""
+    fixed, cosine, sine = np.zeros((3, 3, 3)), np.zeros((3, 3, 3)), np.zeros((3, 3, 3))
+    for k in range(3):
+        i, j = (k + 1) % 3, (k + 2) % 3
+        fixed[k, k, k] = 1.0
+        cosine[k, i, i] = cosine[k, j, j] = 1.0
+        sine[k, i, j], sine[k, j, i] = -1.0, 1.0
+    return fixed, cosine, sine
+
+
+_FIXED, _COSINE, _SINE = _elemental_parts()
 
 
 def _axis_rotation(axis, angle):
@@ -116,15 +131,17 @@ class ChainModel:
 
     Built from the evaluated scene once (rest offsets, the root's parent pose, the camera's
     offset from the eye bone, the bones' location and scale channels); ``update_root`` takes
-    the root's parent pose and the armature's world matrix of a new frame.
+    the root's parent pose and the armature's world matrix of a new frame. The bake's hot
+    path: every bone's rotation (and the axes of its Euler angles) is computed in one pass
+    of stacked arrays, then only the parent-to-child products go bone by bone.
     """
 
     def __init__(self, chain, armature_world, parent_matrix, pose_matrices, camera_world, locations, scales):
         armature = chain.armature.data.bones
         self.chain = chain
-        self.locations = [np.array(v, dtype=float) for v in locations]
-        self.scales = [np.array(v, dtype=float) for v in scales]
-        self.rest_offsets = []
+        self.locations = np.array(locations, dtype=float).reshape(-1, 3)
+        self.scales = np.array(scales, dtype=float).reshape(-1, 3)
+        rest_offsets = []
         for index, name in enumerate(chain.bones):
             bone = armature[name]
             rest = np.array(bone.matrix_local)
@@ -132,13 +149,26 @@ class ChainModel:
                 parent_rest = np.array(bone.parent.matrix_local) if bone.parent else np.eye(4)
             else:
                 parent_rest = np.array(armature[chain.bones[index - 1]].matrix_local)
-            self.rest_offsets.append(np.linalg.inv(parent_rest) @ rest)
+            rest_offsets.append(np.linalg.inv(parent_rest) @ rest)
+        self.rest_offsets = np.array(rest_offsets)
         self.armature_world = np.asarray(armature_world, dtype=float)
         self.parent_matrix = np.asarray(parent_matrix, dtype=float)
         eye_world = self.armature_world @ np.asarray(pose_matrices[-1], dtype=float)
         self.camera_offset = np.linalg.inv(eye_world) @ np.asarray(camera_world, dtype=float)
         self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
         self.prismatic = np.array([d.kind == "LOCATION" for d in chain.dofs])
+        count = len(chain.bones)
+        self._bones = np.arange(count)
+        # per bone, the axis of its first, second and third elemental rotation (R = R3 R2 R1)
+        self._stages = np.array([[AXIS_INDEX[c] for c in order] for order in chain.orders]).T
+        rotation = [(i, d.bone, d.axis) for i, d in enumerate(chain.dofs) if d.kind == "ROTATION"]
+        self._rotation_slots = np.array([r[0] for r in rotation], dtype=int)
+        self._rotation_bones = np.array([r[1] for r in rotation], dtype=int)
+        self._rotation_axes = np.array([r[2] for r in rotation], dtype=int)
+        location = [(i, d.axis) for i, d in enumerate(chain.dofs) if d.kind == "LOCATION"]
+        self._location_slots = np.array([r[0] for r in location], dtype=int)
+        self._location_axes = np.array([r[1] for r in location], dtype=int)
+        self._last = None
 
     @staticmethod
     def exact(chain):
@@ -155,37 +185,72 @@ class ChainModel:
         self.armature_world = np.asarray(armature_world, dtype=float)
         self.parent_matrix = np.asarray(parent_matrix, dtype=float)
 
-    def pose_matrices(self, state):
-        """Armature-space matrices of the chain bones for ``state``."""
-        return self._forward(state)[0]
+    def _rotations(self, euler):
+        """(R, axes): every bone's basis rotation, and the axes of its Euler angles x, y, z (columns), in P.
+
+        Elemental rotation about axis k by (c, s): FIXED[k] + c * COSINE[k] + s * SINE[k]; the
+        three stages of every bone at once.
+        """
+        stages, bones = self._stages, self._bones
+        angles = euler[bones, stages]                       # (3, bones): first, second, third
+        elemental = (_FIXED[stages] + np.cos(angles)[:, :, None, None] * _COSINE[stages]
+                     + np.sin(angles)[:, :, None, None] * _SINE[stages])
+        first, second, third = elemental
+        outer = third @ second
+        R = outer @ first
+        axes = np.empty_like(R)
+        axes[bones, :, stages[2]] = UNIT[stages[2]]
+        axes[bones, :, stages[1]] = third[bones, :, stages[1]]
+        axes[bones, :, stages[0]] = outer[bones, :, stages[0]]
+        return R, axes
 
     def _forward(self, state):
-        """(pose matrices, frames P before each basis), armature space; the last result is kept."""
+        """(pose matrices (bones, 4, 4), frames P before each basis, Euler axes in P), armature space.
+
+        The last result is kept (the bake measures a pose, then servoes from it next frame).
+        """
         key = (state.key(), self.parent_matrix.tobytes())
-        if getattr(self, "_last", None) is not None and self._last[0] == key:
+        if self._last is not None and self._last[0] == key:
             return self._last[1]
-        matrices, frames = [], []
+        R, axes = self._rotations(state.euler)
+        bases = np.zeros((len(self._bones), 4, 4))
+        bases[:, :3, :3] = R * self.scales[:, None, :]
+        bases[:, :3, 3] = self.locations
+        if self.moves_root:
+            bases[0, :3, 3] = state.location
+        bases[:, 3, 3] = 1.0
+        matrices = np.empty_like(bases)
+        frames = np.empty_like(bases)
         parent = self.parent_matrix
-        for index in range(len(self.chain.bones)):
-            location = state.location if index == 0 and self.moves_root else self.locations[index]
-            frame = parent @ self.rest_offsets[index]
-            matrix = frame @ basis_matrix(state.bone_rotation(index), location, self.scales[index])
-            frames.append(frame)
-            matrices.append(matrix)
-            parent = matrix
-        self._last = (key, (matrices, frames))
-        return matrices, frames
+        for index in range(len(self._bones)):
+            frames[index] = parent @ self.rest_offsets[index]
+            parent = matrices[index] = frames[index] @ bases[index]
+        result = (matrices, frames, axes)
+        self._last = (key, result)
+        return result
+
+    def pose_matrices(self, state):
+        """Armature-space matrices of the chain bones for ``state`` (bones, 4, 4)."""
+        return self._forward(state)[0]
 
     def camera_world(self, pose_matrices):
         return self.armature_world @ pose_matrices[-1] @ self.camera_offset
 
     def jacobian(self, state):
         """(J, R_wc, origin, pose matrices) for ``state``."""
-        matrices, frames = self._forward(state)
-        camera_world = self.camera_world(matrices)
+        matrices, frames, local_axes = self._forward(state)
         world = self.armature_world
-        axes, pivots = axes_from_frames(self.chain, state, [world @ f for f in frames],
-                                        [(world @ m)[:3, 3] for m in matrices])
-        R_wc, origin = camera_frame(camera_world)
-        J = camera_jacobian(axes, pivots, self.prismatic, R_wc, origin)
+        R_wc, origin = camera_frame(world @ matrices[-1] @ self.camera_offset)
+        axes = np.empty((self.chain.size, 3))
+        pivots = np.empty((self.chain.size, 3))
+        if self._rotation_slots.size:
+            bones = self._rotation_bones
+            world_axes = world[:3, :3] @ frames[bones, :3, :3] @ local_axes[bones, :, self._rotation_axes][:, :, None]
+            world_axes = world_axes[:, :, 0]
+            axes[self._rotation_slots] = world_axes / np.linalg.norm(world_axes, axis=1)[:, None]
+            pivots[self._rotation_slots] = matrices[bones, :3, 3] @ world[:3, :3].T + world[:3, 3]
+        if self._location_slots.size:      # a unit of location moves the root's head along P's (scaled) axis
+            axes[self._location_slots] = (world[:3, :3] @ frames[0, :3, :3])[:, self._location_axes].T
+            pivots[self._location_slots] = matrices[0, :3, 3] @ world[:3, :3].T + world[:3, 3]
+        J = camera_twist_jacobian(axes, pivots, self.prismatic, R_wc, origin)
         return J, R_wc, origin, matrices

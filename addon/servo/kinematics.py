@@ -31,7 +31,13 @@ def camera_jacobian(axes, pivots, prismatic, camera_rotation, camera_origin):
     prismatic = np.asarray(prismatic, dtype=bool).reshape(n)
     rotation = finite_array(camera_rotation, "camera rotation", (3, 3))
     origin = finite_array(camera_origin, "camera origin", (3,))
-    lever = origin - pivots
+    return camera_twist_jacobian(axes, pivots, prismatic, rotation, origin)
+
+
+def camera_twist_jacobian(axes, pivots, prismatic, camera_rotation, camera_origin):
+    """``camera_jacobian`` without the input checks, for callers whose arrays are already
+    well-formed (the rig's own forward kinematics, every frame of a bake)."""
+    lever = camera_origin - pivots
     # a x lever, written out: np.cross costs more than the rest of this function
     linear = np.empty_like(axes)
     linear[:, 0] = axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1]
@@ -41,9 +47,9 @@ def camera_jacobian(axes, pivots, prismatic, camera_rotation, camera_origin):
     if prismatic.any():
         linear[prismatic] = axes[prismatic]
         angular[prismatic] = 0.0
-    J = np.empty((6, n))
-    J[:3] = rotation.T @ linear.T
-    J[3:] = rotation.T @ angular.T
+    J = np.empty((6, len(axes)))
+    J[:3] = camera_rotation.T @ linear.T
+    J[3:] = camera_rotation.T @ angular.T
     return J
 
 

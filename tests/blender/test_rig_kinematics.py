@@ -82,6 +82,27 @@ def test_model_forward_kinematics_matches_blender(empty_scene):
         np.testing.assert_allclose(model.camera_world(ours), cam_world, atol=1e-5)   # float32 evaluation
 
 
+def test_model_jacobian_matches_the_depsgraph_one(empty_scene):
+    """The bake's own kinematics (stacked rotations) give the J, camera frame and origin that the
+    pose matrices Blender evaluated give, for mixed rotation modes, Euler orders and the root's translation."""
+    armature, camera, chain = setup_chain(empty_scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    state = ChainState.read(chain)
+    world, matrices, cam_world, locations, scales, parent = evaluated_chain(chain, depsgraph)
+    model = ChainModel(chain, world, parent, matrices, cam_world, locations, scales)
+    rng = np.random.default_rng(5)
+    for _ in range(8):
+        state.q = rng.uniform(-0.6, 0.6, chain.size)
+        state.write()
+        bpy.context.view_layer.update()
+        world, matrices, cam_world, locations, scales, _ = evaluated_chain(chain, bpy.context.evaluated_depsgraph_get())
+        J_blender, R_blender, o_blender = chain_jacobian(chain, state, world, matrices, cam_world, locations, scales)
+        J, R_wc, origin, _ = model.jacobian(state)
+        np.testing.assert_allclose(J, J_blender, atol=2e-5)       # Blender's matrices are float32
+        np.testing.assert_allclose(R_wc, R_blender, atol=2e-5)
+        np.testing.assert_allclose(origin, o_blender, atol=2e-5)
+
+
 def test_projection_of_targets_matches_world_to_camera_view(empty_scene):
     scene = empty_scene
     armature, camera, chain = setup_chain(scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"))
