@@ -18,7 +18,7 @@ from .chain import build_chain
 from .errors import RigError
 from .keys import remove_keys, replace_keys
 from .live import ERROR_PROPERTY, write_error_properties
-from .pose import rotation_data_path
+from .pose import channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
 from .walk import foot_of, leg_bones, step_feet
 
@@ -44,11 +44,11 @@ class Bake:
         self.blocker = "asked for the exact path" if exact else self.session.model_blocker()
         self.dt = frame_time_step(scene) / max(1, scene.frame_step)
         self.position = 0
-        self.channel_rows = []
+        self.eulers, self.locations = [], []    # the chain's q at every baked frame
+        self.prior = None                        # the chain's channels before the bake (continuity)
         self.errors = []
         self.labels = None
         self.state = None
-        self.previous = None
         self.layer = layer
         self.walk = None
         if armature.eye_servo.use_root_translation:
@@ -129,8 +129,7 @@ class Bake:
             error = self._measure_after(self.state, outcome.primitives)
         self._check_labels(frame, outcome.labels)
         error = self._behavior_error(error)
-        self.previous = self.state.channels(self.previous)
-        self.channel_rows.append([v for _, values in self.previous for v in values])
+        self._record(self.state)
         self.errors.append(error)
         self.position += 1
 
@@ -154,17 +153,27 @@ class Bake:
         self._check_labels(frame, outcome.labels)
         error = self._behavior_error(error)
         self.state = state
-        self.previous = state.channels(self.previous)
-        self.channel_rows.append([v for _, values in self.previous for v in values])
+        self._record(state)
         self.errors.append(error)
         self.position += 1
 
-    def _finish_layered(self, frames, values):
+    def _record(self, state):
+        if self.prior is None:
+            self.prior = state.channels()
+        self.eulers.append(state.euler.copy())
+        self.locations.append(state.location.copy())
+
+    def _channels(self):
+        """(paths, values (frames, columns), group names) of every chain channel over the baked frames."""
+        paths, columns = channel_table(self.session.chain, np.array(self.eulers), np.array(self.locations), self.prior)
+        names = (self.session.chain.bones + [self.session.chain.bones[0]])[:len(paths)]
+        return paths, columns, names
+
+    def _finish_layered(self, frames):
         from .layer import key_totals, layer_keys_target
         self._release()
-        paths = [path for path, _ in self.previous]
-        names = (self.session.chain.bones + [self.session.chain.bones[0]])[:len(paths)]
-        layer, _ = key_totals(self.armature, paths, frames, values, group_names=names)
+        paths, columns, names = self._channels()
+        layer, _ = key_totals(self.armature, paths, frames, np.hstack(columns), group_names=names)
         write_error_properties(layer_keys_target(layer), frames, np.array(self.errors), self.labels, owner=self.armature)
         self._key_active(layer_keys_target(layer), frames)
 
@@ -186,16 +195,12 @@ class Bake:
         """Write the keys of the whole range and go back to the frame the bake started from."""
         frames = np.array(self.frames[:self.position], dtype=float)
         if self.layer:
-            self._finish_layered(frames, np.array(self.channel_rows))
+            self._finish_layered(frames)
             self.scene.frame_set(self.original_frame)
             return
-        values = np.array(self.channel_rows)
-        column = 0
-        names = self.session.chain.bones + [self.session.chain.bones[0]]
-        for (path, channel), name in zip(self.previous, names):
-            for index in range(len(channel)):
-                replace_keys(self.armature, path, index, frames, values[:, column], group_name=name)
-                column += 1
+        for path, values, name in zip(*self._channels()):
+            for index in range(values.shape[1]):
+                replace_keys(self.armature, path, index, frames, values[:, index], group_name=name)
         write_error_properties(self.armature, frames, np.array(self.errors), self.labels)
         self._key_active(self.armature, frames)
         self.state.write()

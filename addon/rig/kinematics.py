@@ -168,6 +168,9 @@ class ChainModel:
         location = [(i, d.axis) for i, d in enumerate(chain.dofs) if d.kind == "LOCATION"]
         self._location_slots = np.array([r[0] for r in location], dtype=int)
         self._location_axes = np.array([r[1] for r in location], dtype=int)
+        self._bases = np.zeros((count, 4, 4))
+        self._bases[:, :3, 3] = self.locations
+        self._bases[:, 3, 3] = 1.0
         self._last = None
 
     @staticmethod
@@ -213,18 +216,17 @@ class ChainModel:
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         R, axes = self._rotations(state.euler)
-        bases = np.zeros((len(self._bones), 4, 4))
+        bases = self._bases.copy()
         bases[:, :3, :3] = R * self.scales[:, None, :]
-        bases[:, :3, 3] = self.locations
         if self.moves_root:
             bases[0, :3, 3] = state.location
-        bases[:, 3, 3] = 1.0
+        offsets = self.rest_offsets @ bases               # rest offset then basis, every bone at once
         matrices = np.empty_like(bases)
-        frames = np.empty_like(bases)
         parent = self.parent_matrix
-        for index in range(len(self._bones)):
-            frames[index] = parent @ self.rest_offsets[index]
-            parent = matrices[index] = frames[index] @ bases[index]
+        for index in range(len(self._bones)):             # only the parent-to-child products go one by one
+            parent = matrices[index] = parent @ offsets[index]
+        parents = np.concatenate((self.parent_matrix[None], matrices[:-1]))
+        frames = parents @ self.rest_offsets
         result = (matrices, frames, axes)
         self._last = (key, result)
         return result

@@ -117,3 +117,26 @@ def test_projection_of_targets_matches_world_to_camera_view(empty_scene):
         ours = intrinsics.view_fraction_from_normalized(project(R_wc.T @ (world - origin)))
         expected = world_to_camera_view(scene, camera, Vector(world))
         assert abs(ours[0] - expected.x) < 1e-6 and abs(ours[1] - expected.y) < 1e-6
+
+
+def test_channel_table_gives_what_channels_gives_frame_by_frame(empty_scene):
+    """The bake converts the whole range at once: the same values as ``ChainState.channels``
+    one frame after the other (quaternion hemispheres kept, axis-angle, another Euler order)."""
+    from addon.rig.pose import channel_table
+    armature, camera, chain = setup_chain(empty_scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
+    state = ChainState.read(chain)
+    rng = np.random.default_rng(11)
+    prior = state.channels()
+    eulers, locations, expected = [], [], []
+    previous = prior
+    for _ in range(60):                               # big steps: quaternions cross hemispheres
+        state.q = state.q + rng.normal(0.0, 0.8, chain.size)
+        eulers.append(state.euler.copy())
+        locations.append(state.location.copy())
+        previous = state.channels(previous)
+        expected.append(previous)
+    paths, columns = channel_table(chain, np.array(eulers), np.array(locations), prior)
+    assert paths == [path for path, _ in expected[0]]
+    for column, k in zip(columns, range(len(paths))):
+        rows = np.array([frame[k][1] for frame in expected])
+        np.testing.assert_allclose(column, rows, atol=5e-6)      # mathutils works in float32
