@@ -168,6 +168,13 @@ class ChainModel:
         location = [(i, d.axis) for i, d in enumerate(chain.dofs) if d.kind == "LOCATION"]
         self._location_slots = np.array([r[0] for r in location], dtype=int)
         self._location_axes = np.array([r[1] for r in location], dtype=int)
+        stages = self._stages
+        self._fixed, self._cosine, self._sine = _FIXED[stages], _COSINE[stages], _SINE[stages]
+        # _pick[k][b] keeps column stages[k][b] of a matrix (right product); the third angle's axis is constant
+        self._pick = np.zeros((3, count, 3, 3))
+        for k in range(3):
+            self._pick[k, self._bones, stages[k], stages[k]] = 1.0
+        self._third_axis = self._pick[2].copy()
         self._bases = np.zeros((count, 4, 4))
         self._bases[:, :3, 3] = self.locations
         self._bases[:, 3, 3] = 1.0
@@ -192,19 +199,16 @@ class ChainModel:
         """(R, axes): every bone's basis rotation, and the axes of its Euler angles x, y, z (columns), in P.
 
         Elemental rotation about axis k by (c, s): FIXED[k] + c * COSINE[k] + s * SINE[k]; the
-        three stages of every bone at once.
+        three stages of every bone at once. The axes: the third angle's is its unit axis, the
+        second's the third rotation's column, the first's the product of the outer two's.
         """
-        stages, bones = self._stages, self._bones
-        angles = euler[bones, stages]                       # (3, bones): first, second, third
-        elemental = (_FIXED[stages] + np.cos(angles)[:, :, None, None] * _COSINE[stages]
-                     + np.sin(angles)[:, :, None, None] * _SINE[stages])
+        angles = euler[self._bones, self._stages]           # (3, bones): first, second, third
+        elemental = self._fixed + np.cos(angles)[:, :, None, None] * self._cosine \
+            + np.sin(angles)[:, :, None, None] * self._sine
         first, second, third = elemental
         outer = third @ second
         R = outer @ first
-        axes = np.empty_like(R)
-        axes[bones, :, stages[2]] = UNIT[stages[2]]
-        axes[bones, :, stages[1]] = third[bones, :, stages[1]]
-        axes[bones, :, stages[0]] = outer[bones, :, stages[0]]
+        axes = self._third_axis + third @ self._pick[1] + outer @ self._pick[0]
         return R, axes
 
     def _forward(self, state):
@@ -245,14 +249,13 @@ class ChainModel:
         R_wc, origin = camera_frame(world @ matrices[-1] @ self.camera_offset)
         axes = np.empty((self.chain.size, 3))
         pivots = np.empty((self.chain.size, 3))
+        linear = world[:3, :3]
         if self._rotation_slots.size:
-            bones = self._rotation_bones
-            world_axes = world[:3, :3] @ frames[bones, :3, :3] @ local_axes[bones, :, self._rotation_axes][:, :, None]
-            world_axes = world_axes[:, :, 0]
-            axes[self._rotation_slots] = world_axes / np.linalg.norm(world_axes, axis=1)[:, None]
-            pivots[self._rotation_slots] = matrices[bones, :3, 3] @ world[:3, :3].T + world[:3, 3]
+            world_axes = (linear @ frames[:, :3, :3] @ local_axes)[self._rotation_bones, :, self._rotation_axes]
+            axes[self._rotation_slots] = world_axes / np.sqrt(np.einsum("ij,ij->i", world_axes, world_axes))[:, None]
+            pivots[self._rotation_slots] = (matrices[:, :3, 3] @ linear.T + world[:3, 3])[self._rotation_bones]
         if self._location_slots.size:      # a unit of location moves the root's head along P's (scaled) axis
-            axes[self._location_slots] = (world[:3, :3] @ frames[0, :3, :3])[:, self._location_axes].T
-            pivots[self._location_slots] = matrices[0, :3, 3] @ world[:3, :3].T + world[:3, 3]
+            axes[self._location_slots] = (linear @ frames[0, :3, :3])[:, self._location_axes].T
+            pivots[self._location_slots] = matrices[0, :3, 3] @ linear.T + world[:3, 3]
         J = camera_twist_jacobian(axes, pivots, self.prismatic, R_wc, origin)
         return J, R_wc, origin, matrices
