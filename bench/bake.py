@@ -476,7 +476,28 @@ class Result:
             self.native_curves = fcurve_count(built.armature)
         self.ours, self.native = min(self.ours_times), min(self.native_times)
         self.bones = len(built.armature.pose.bones)
+        self.floor = self._floor(rig)
 
+    @staticmethod
+    def _floor(rig):
+        """Seconds per frame that any servoed bake pays before its own work: one frame change
+        (the targets move) and one step of the core's law on this chain's H (n x 2, a point)."""
+        import numpy as np
+        with captured_stdout():
+            built = build_scene(servo=True, rig=rig)
+            frames = range(FRAMES[0], FRAMES[1] + 1)
+            frame_set = min(frame_set_alone(built, frames) for _ in range(RUNS))
+            from eye_servo.addon.rig.session import RigSession
+            from eye_servo.addon.servo import servo_step
+            session = RigSession(built.armature, built.scene)
+        n = session.chain.size
+        H = np.random.default_rng(0).normal(size=(2, n)) * 0.1
+        error, q = np.full(2, 0.01), np.zeros(n)
+        started = time.perf_counter()
+        for _ in frames:
+            servo_step(H, error, q, 1 / 24, session.limits, session.law, session.chain.weights)
+        step = (time.perf_counter() - started) / len(frames)
+        return frame_set + step, frame_set, step
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
         rig = "" if self.rig is SAMPLE else f" rig={self.rig.name}"
@@ -496,6 +517,8 @@ class Result:
             "# native runs (s): " + ", ".join(f"{t:.3f}" for t in self.native_times)
             + f"; {1000 * self.native / frames:.2f} ms/frame; {self.native_curves} F-Curves on the armature",
             f"# native: {self.rig.track_text()}; nla.bake visual keying, those bones selected, all channel types",
+            f"# floor: one frame change ({1e6 * self.floor[1]:.1f} us) + one step of the law ({1e6 * self.floor[2]:.1f} us)"
+            f" a frame, before reading or keying anything: ratio {self.floor[0] * frames / self.native:.2f}",
         ]
 
 

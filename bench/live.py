@@ -14,7 +14,9 @@
   disabled and the add-on unregistered before exit.
 
 Fresh scene per run, best of 3. Extra lines start with ``#``. Target (the issue):
-ratio <= 1.5. With ``--profile`` it also prints (as ``#`` lines) where the handler spends
+ratio <= 1.5. The ``# floor`` line times a handler that only writes the pose (no servo at all):
+writing pose bones through RNA makes Blender re-evaluate the armature (copy on evaluation
+included) at the next frame change, which the native rig (constraints only) never pays. With ``--profile`` it also prints (as ``#`` lines) where the handler spends
 its time per frame and a cProfile of one run on the sample rig (``--profile=rigify``: on
 the metarig; both options may be given).
 
@@ -122,6 +124,30 @@ def profile_ours(limit=30, rig=SAMPLE):
                 print("# " + line)
 
 
+def time_pose_writer(rig=SAMPLE):
+    """The floor of any live servo: frame changes with a ``frame_change_post`` handler that does
+    nothing but write the pose (one ``foreach_set`` of the rotations, as ``ChainState.write``)."""
+    import numpy as np
+    with bench.captured_stdout():
+        built = live_scene(servo=False, rig=rig)
+        for constraint in [c for b in built.armature.pose.bones for c in b.constraints if c.type == "DAMPED_TRACK"]:
+            constraint.mute = True                       # no constraint work: only the write's own cost
+        pose = built.armature.pose.bones
+        buffer = np.empty(len(pose) * 4)
+
+        def write_pose(scene, depsgraph=None):
+            pose.foreach_get("rotation_quaternion", buffer)
+            buffer[0] += 1e-7                             # a new value every frame, as the servo writes
+            pose.foreach_set("rotation_quaternion", buffer)
+            built.armature.update_tag()
+
+        bpy.app.handlers.frame_change_post.append(write_pose)
+        try:
+            return min(play(built.scene) for _ in range(RUNS))
+        finally:
+            bpy.app.handlers.frame_change_post.remove(write_pose)
+
+
 class Result:
     """Best-of-RUNS mean frame-change times of both sides on one rig."""
 
@@ -137,6 +163,7 @@ class Result:
             per_frame, lines, built = time_run(servo=False, rig=rig)
             self.native_times.append(per_frame)
         self.ours, self.native = min(self.ours_times), min(self.native_times)
+        self.floor = time_pose_writer(rig)
 
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
@@ -150,6 +177,8 @@ class Result:
             f"# ours: {self.check}",
             "# native runs (ms/frame): " + ", ".join(f"{1000 * t:.3f}" for t in self.native_times),
             f"# native: {self.rig.track_text()}, no servo (the add-on registered, its handler idle)",
+            f"# floor: a handler that only writes the pose, no servo: {1000 * self.floor:.3f} ms/frame, "
+            f"ratio {self.floor / self.native:.2f} against native before any servo work",
         ]
 
 
