@@ -64,12 +64,16 @@ def test_jacobian_matches_blender_depsgraph(empty_scene, modes, translation):
     state.write()
 
 
-def test_model_forward_kinematics_matches_blender(empty_scene):
-    armature, camera, chain = setup_chain(empty_scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
-    depsgraph = bpy.context.evaluated_depsgraph_get()
+def mixed_chain_model(scene):
+    """A chain of mixed rotation modes and Euler orders with the root's translation, its state, its ChainModel."""
+    armature, camera, chain = setup_chain(scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
     state = ChainState.read(chain)
-    world, matrices, cam_world, locations, scales, parent = evaluated_chain(chain, depsgraph)
-    model = ChainModel(chain, world, parent, matrices, cam_world, locations, scales)
+    world, matrices, cam_world, locations, scales, parent = evaluated_chain(chain, bpy.context.evaluated_depsgraph_get())
+    return chain, state, ChainModel(chain, world, parent, matrices, cam_world, locations, scales)
+
+
+def test_model_forward_kinematics_matches_blender(empty_scene):
+    chain, state, model = mixed_chain_model(empty_scene)
     rng = np.random.default_rng(2)
     for _ in range(5):
         state.q = rng.uniform(-0.5, 0.5, chain.size)
@@ -85,11 +89,7 @@ def test_model_forward_kinematics_matches_blender(empty_scene):
 def test_model_jacobian_matches_the_depsgraph_one(empty_scene):
     """The bake's own kinematics (stacked rotations) give the J, camera frame and origin that the
     pose matrices Blender evaluated give, for mixed rotation modes, Euler orders and the root's translation."""
-    armature, camera, chain = setup_chain(empty_scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    state = ChainState.read(chain)
-    world, matrices, cam_world, locations, scales, parent = evaluated_chain(chain, depsgraph)
-    model = ChainModel(chain, world, parent, matrices, cam_world, locations, scales)
+    chain, state, model = mixed_chain_model(empty_scene)
     rng = np.random.default_rng(5)
     for _ in range(8):
         state.q = rng.uniform(-0.6, 0.6, chain.size)
