@@ -65,7 +65,8 @@ class EyeServoBehavior(bpy.types.PropertyGroup):
 
     enabled: BoolProperty(name="Passive Perception", default=False,
                           description="Look only at targets that enter the field of view, newest first, each until it has "
-                                      "been seen for the dwell time; between them, go back to the rest motion")
+                                      "been seen for the dwell time; between them, go back to the rest motion (with Layer "
+                                      "Over Motion; without it, to the pose the chain had at the start)")
     threshold: FloatProperty(name="Seen Below", default=0.01, min=1e-4, soft_max=0.2, precision=4,
                              description="Image error (fraction of the image) below which the target counts as looked at")
     dwell_time: FloatProperty(name="Dwell", default=1.0, min=0.0, soft_max=10.0, unit="TIME_ABSOLUTE",

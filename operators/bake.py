@@ -51,13 +51,17 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
 
     def _fail(self, context, exc):
         self._bake.cancel()
-        active_armature(context).eye_servo.status = str(exc)
-        self.report({"ERROR"}, str(exc))
+        message = str(exc) if isinstance(exc, RigError) else f"internal error: {type(exc).__name__}: {exc}"
+        active_armature(context).eye_servo.status = message
+        self.report({"ERROR"}, message)
         return {"CANCELLED"}
 
     def _finish(self, context):
         bake = self._bake
-        bake.finish()
+        try:
+            bake.finish()
+        except Exception as exc:
+            return self._fail(context, exc)
         active_armature(context).eye_servo.status = ""
         how = "own kinematics" if bake.use_model else "depsgraph: " + bake.blocker
         where = ", as the 'Eye Servo Gaze' layer" if bake.layer else ""
@@ -74,7 +78,7 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
                 bake.advance()
                 if bpy.app.background and bake.position % step == 0:
                     print(f"Eye Servo: baking {bake.position}/{len(bake.frames)} frames")
-        except RigError as exc:
+        except Exception as exc:                 # RigError, or anything unforeseen: nothing is left half done
             return self._fail(context, exc)
         return self._finish(context)
 
@@ -110,7 +114,7 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
             started = time.perf_counter()
             while not self._bake.done and time.perf_counter() - started < 0.03:   # keep the UI responsive
                 self._bake.advance()
-        except RigError as exc:
+        except Exception as exc:
             self._cleanup(context)
             return self._fail(context, exc)
         context.window_manager.progress_update(int(100 * self._bake.progress))

@@ -5,7 +5,7 @@ from mathutils import Matrix
 
 from ..addon.rig.chain import bone_chain, build_chain
 from ..addon.rig.errors import RigError
-from ..addon.rig.walk import LEG_PROPERTIES, guess_legs
+from ..addon.rig.walk import LEG_PROPERTIES, guess_legs, leg_bones
 from ..addon.rig.session import RigSession, frame_time_step
 from .common import active_armature, armature_poll
 
@@ -85,11 +85,6 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
                 bpy.data.objects.remove(camera)
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        if not any(getattr(settings, prop) for prop in LEG_PROPERTIES):
-            legs = guess_legs(armature)                  # the walk steps these legs (Walk on)
-            if legs is not None:
-                for prop, name in zip(LEG_PROPERTIES, legs):
-                    setattr(settings, prop, name)
         self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom")
         return {"FINISHED"}
 
@@ -121,4 +116,36 @@ class EYE_SERVO_OT_step(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (EYE_SERVO_OT_setup, EYE_SERVO_OT_step)
+class EYE_SERVO_OT_legs_find(bpy.types.Operator):
+    """Fill the Walk's leg bones from the usual names (thigh.L / shin.L, LeftUpLeg / LeftLeg ...)"""
+
+    bl_idname = "eye_servo.legs_find"
+    bl_label = "Find Legs"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)
+
+    def execute(self, context):
+        armature = active_armature(context)
+        legs = guess_legs(armature)
+        if legs is None:
+            self.report({"ERROR"}, f"no two-bone legs with the usual names in '{armature.name}': choose the bones in the Walk panel")
+            return {"CANCELLED"}
+        settings = armature.eye_servo
+        previous = [getattr(settings, prop) for prop in LEG_PROPERTIES]
+        for prop, name in zip(LEG_PROPERTIES, legs):
+            setattr(settings, prop, name)
+        try:
+            leg_bones(armature, settings)
+        except RigError as exc:
+            for prop, name in zip(LEG_PROPERTIES, previous):
+                setattr(settings, prop, name)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Legs: " + ", ".join(legs))
+        return {"FINISHED"}
+
+
+CLASSES = (EYE_SERVO_OT_setup, EYE_SERVO_OT_step, EYE_SERVO_OT_legs_find)

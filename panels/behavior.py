@@ -4,6 +4,7 @@ import json
 
 import bpy
 
+from ..addon.behavior import PassiveState
 from .base import EyeServoPanel
 
 
@@ -30,15 +31,16 @@ class EYE_SERVO_PT_walk(EyeServoPanel, bpy.types.Panel):
         sub = col.column(align=True)
         for prop in ("thigh_left", "shin_left", "thigh_right", "shin_right"):
             sub.prop_search(settings, prop, armature.data, "bones")
+        col.operator("eye_servo.legs_find", icon="VIEWZOOM")
         if not any(getattr(settings, p) for p in ("thigh_left", "shin_left", "thigh_right", "shin_right")):
             col.label(text="No legs: the root slides, the feet are not stepped", icon="INFO")
 
 
 def _stack_text(settings):
-    """The stack as target names, top first (the machine's JSON state; empty if none)."""
+    """The stack as target names, top first (the machine's JSON state; empty if none; '?' if unreadable)."""
     try:
-        stack = json.loads(settings.behavior.state)["stack"] if settings.behavior.state else []
-    except (ValueError, KeyError, TypeError):
+        stack = PassiveState.from_dict(json.loads(settings.behavior.state)).stack if settings.behavior.state else []
+    except Exception:                   # whatever the text holds, the panel shows it, never raises
         return "?"
     names = []
     for index in reversed(stack):

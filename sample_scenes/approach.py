@@ -69,6 +69,8 @@ def build_approach(strategy="TWO_PHASE"):
     settings.walk_speed = WALK_SPEED
     settings.step_length = STEP_LENGTH
     settings.approach = strategy
+    if bpy.ops.eye_servo.legs_find() != {"FINISHED"}:            # thigh.L, shin.L, thigh.R, shin.R
+        raise RuntimeError("eye_servo.legs_find failed")
     target = S.add_target(armature, ball, "SPHERE")
     target.desired = (0.5, 0.5)
     target.desired_radius = BALL_SIZE
@@ -112,12 +114,13 @@ def bake_approach(setup, strategy):
 
 
 def figures_of(two, direct, walk):
-    converged = np.nonzero(two["error"] > SIZE_TOLERANCE)[0]
+    above = np.nonzero(two["error"] > SIZE_TOLERANCE)[0]
+    first_below = above[-1] + 1 if above.size else 0            # from here on the error stays below
     slip = planted_slip(two, walk.plan)
     return {
         "error_frame1": float(two["error"][0]),
         "error_end": float(two["error"][-1]),
-        "converged_frame": int(two["frames"][converged[-1] + 1]) if converged.size < len(two["error"]) else -1,
+        "converged_frame": int(two["frames"][first_below]) if first_below < len(two["frames"]) else -1,
         "walked_m": float(two["distance"][0] - two["distance"][-1]),
         "lean_two_phase_deg": float(max(two["abdomen"].max(), two["spine"].max())),
         "lean_direct_deg": float(max(direct["abdomen"].max(), direct["spine"].max())),

@@ -17,10 +17,10 @@ import numpy as np
 from .chain import build_chain
 from .errors import RigError
 from .keys import remove_keys, replace_keys
-from .live import ERROR_PROPERTY, write_error_properties
+from .live import ERROR_PROPERTY, baking, write_error_properties
 from .pose import channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
-from .walk import foot_of, leg_bones, step_feet
+from .walk import foot_of, leg_bones, step_feet, user_leg_keys
 
 #: Passive perception: keyed each frame with the index of the target looked at (-1: at rest).
 ACTIVE_PROPERTY = "eye_servo_active"
@@ -51,21 +51,26 @@ class Bake:
         self.state = None
         self.layer = layer
         self.walk = None
-        if armature.eye_servo.use_root_translation:
-            leg_bones(armature, armature.eye_servo)      # a leg set wrong is refused before anything changes
+        if armature.eye_servo.use_root_translation and not layer:
+            # a leg set wrong, or legs with keys of their own in the range, are refused before anything changes
+            conflict = user_leg_keys(armature, armature.eye_servo, frame_start, frame_end)
+            if conflict:
+                raise RigError(f"the walk would replace the leg keys of {conflict}: clear the leg bones in the "
+                               "Walk panel, or move those keys out of the bake range")
         self.offsets = None            # layer mode: q minus the base q
         self.perception = None         # passive perception: which target the eye servos now
         self.rest_q = None
         self.active_rows = []
         if armature.eye_servo.behavior.enabled:
-            from .behavior import Perception, reset
-            reset(armature.eye_servo.behavior)           # a bake starts the behaviour afresh
-            self.perception = Perception(armature.eye_servo, self.session.intrinsics, self.dt)
+            from .behavior import Perception
+            # a bake starts the behaviour afresh; the rig's stored state changes only when it finishes
+            self.perception = Perception(armature.eye_servo, self.session.intrinsics, self.dt, fresh=True)
         self._unmute = None
         if layer:
             from .layer import gaze_muted
             self._unmute = gaze_muted(armature)      # the bake reads the base motion alone
             self._unmute.__enter__()
+        baking.add(armature.as_pointer())            # the live handler keeps off this rig meanwhile
 
     @property
     def use_model(self):
@@ -171,7 +176,7 @@ class Bake:
 
     def _finish_layered(self, frames):
         from .layer import key_totals, layer_keys_target
-        self._release()
+        self._unmute_layer()
         paths, columns, names = self._channels()
         layer, _ = key_totals(self.armature, paths, frames, np.hstack(columns), group_names=names)
         write_error_properties(layer_keys_target(layer), frames, np.array(self.errors), self.labels, owner=self.armature)
@@ -186,17 +191,28 @@ class Bake:
         replace_keys(target, f'["{ACTIVE_PROPERTY}"]', 0, frames, np.array(self.active_rows, dtype=float),
                      group_name="Eye Servo error", interpolation="CONSTANT")
 
-    def _release(self):
+    def _unmute_layer(self):
         if self._unmute is not None:
             self._unmute.__exit__(None, None, None)
             self._unmute = None
 
+    def _release(self):
+        """Undo what the bake holds while it runs (the muted gaze track, the live handler's exclusion)."""
+        self._unmute_layer()
+        baking.discard(self.armature.as_pointer())
+
     def finish(self):
         """Write the keys of the whole range and go back to the frame the bake started from."""
+        try:
+            self._finish()
+        finally:
+            self._release()
+            self.scene.frame_set(self.original_frame)
+
+    def _finish(self):
         frames = np.array(self.frames[:self.position], dtype=float)
         if self.layer:
             self._finish_layered(frames)
-            self.scene.frame_set(self.original_frame)
             return
         for path, values, name in zip(*self._channels()):
             for index in range(values.shape[1]):
@@ -204,10 +220,9 @@ class Bake:
         write_error_properties(self.armature, frames, np.array(self.errors), self.labels)
         self._key_active(self.armature, frames)
         self.state.write()
-        self.walk = None
         if self.session.translation_columns.size and self.armature.eye_servo.use_root_translation:
+            # (not over a base motion: there the feet are the base motion's)
             self.walk = step_feet(self.scene, self.armature, frames)     # None when no legs are set
-        self.scene.frame_set(self.original_frame)
 
     def cancel(self):
         self._release()

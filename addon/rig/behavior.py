@@ -6,9 +6,10 @@ thresholds as properties, the state as a small JSON text, so a saved file resume
 stopped), and ``Perception`` turns the targets read from the scene into what the machine
 needs -- which targets are in the field of view, and each one's image error.
 
-A target is *in view* when its centre is in front of the eye and inside the image (view
-fractions in [0, 1]); its error is the distance, in view fractions, between where its
-points are seen and where they are wanted (the largest over its points).
+A target is *in view* when its first point (a point target's position, a sphere's centre, a
+polygon's first corner) is in front of the eye and inside the image (view fractions in
+[0, 1]); its error is the distance, in view fractions, between where its points are seen and
+where they are wanted (the largest over its points; a sphere's apparent size is not counted).
 """
 
 import json
@@ -37,10 +38,12 @@ def read_state(behavior, count):
 
 
 def write_state(behavior, state, active):
-    behavior.state = json.dumps(state.to_dict(), separators=(",", ":"))
-    behavior.active = -1 if active is None else active
-    behavior.mode = state.mode
-    behavior.sub = state.sub or "NONE"
+    """Store the machine on the rig; only what changed is written (every write tags the armature)."""
+    values = {"state": json.dumps(state.to_dict(), separators=(",", ":")), "active": -1 if active is None else active,
+              "mode": state.mode, "sub": state.sub or "NONE"}
+    for name, value in values.items():
+        if getattr(behavior, name) != value:
+            setattr(behavior, name, value)
 
 
 def reset(behavior):
@@ -74,13 +77,13 @@ class Perception:
     ``errors`` the last step's error of each target (view fractions, None if not measurable).
     """
 
-    def __init__(self, settings, intrinsics, dt):
+    def __init__(self, settings, intrinsics, dt, fresh=False):
         self.behavior = settings.behavior
         self.params = params_of(self.behavior)
         self.count = len(settings.targets)
         self.intrinsics = intrinsics
         self.dt = dt
-        self.state = read_state(self.behavior, self.count)
+        self.state = PassiveState.initial(self.count) if fresh else read_state(self.behavior, self.count)
         self.active = None
         self.errors = [None] * self.count        # the last step's error per target (view fractions)
         self.history = []

@@ -332,7 +332,7 @@ def _strip_channels(strip, found):
             found.setdefault(fcurve.data_path, strip.name)
 
 
-def _track_channels(anim_data, skip=None):
+def track_channels(anim_data, skip=None):
     """{data_path: strip name} animated by the enabled NLA tracks (but ``skip``)."""
     found = {}
     solo = [t for t in anim_data.nla_tracks if t.is_solo]
@@ -395,7 +395,7 @@ def _check_arrangement(armature, anim_data, track, switch):
                        f"{anim_data.action_influence:.2f} and blend {anim_data.action_blend_type.title()}: "
                        "the gaze layer needs it in Combine, which would change its motion; set its "
                        "influence to 1 or its blend to Combine")
-    below = _track_channels(anim_data, skip=track)
+    below = track_channels(anim_data, skip=track)
     shared = _action_channels(armature) & set(below)
     if shared:
         path = sorted(shared)[0]
@@ -608,7 +608,7 @@ def combine_below(armature, data_paths):
     if anim_data is None:
         return [False] * len(data_paths)
     action_paths = _action_channels(armature) if anim_data.action is not None else set()
-    track_paths = _track_channels(anim_data, skip=_find_track(anim_data))
+    track_paths = track_channels(anim_data, skip=_find_track(anim_data))
     out = []
     for path in data_paths:
         below = path in action_paths
@@ -665,7 +665,7 @@ def base_channels(armature, data_paths, frames, scene=None, exact=False):
     anim_data = armature.animation_data
     if anim_data is None:
         return out
-    track_paths = _track_channels(anim_data, skip=_find_track(anim_data))
+    track_paths = track_channels(anim_data, skip=_find_track(anim_data))
     action_paths = _action_channels(armature) if anim_data.action is not None else set()
     animated = [path in track_paths or path in action_paths for path in data_paths]
     fast = not exact and anim_data.action_influence == 1.0 and \

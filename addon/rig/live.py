@@ -34,6 +34,9 @@ class LiveRig:
 
 _rigs = {}
 _reported = {}
+#: Armatures a bake is stepping now (``as_pointer``): the handler leaves them alone, or every
+#: ``frame_set`` of the bake would also servo (and write) them live.
+baking = set()
 
 
 def reset():
@@ -130,7 +133,7 @@ def on_frame_change(scene, depsgraph):
     """Servo every live rig of ``scene``; never raises."""
     for armature in [o for o in scene.objects if o.type == "ARMATURE"]:
         settings = getattr(armature, "eye_servo", None)
-        if settings is None or not settings.live:
+        if settings is None or not settings.live or armature.as_pointer() in baking:
             continue
         try:
             servo_live_rig(armature, scene, depsgraph)

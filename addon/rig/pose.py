@@ -84,8 +84,8 @@ def channel_table(chain, eulers, locations, prior):
     """(data paths, values (F, columns)) of the chain's channels for F poses, in each bone's own mode.
 
     ``eulers`` (F, bones, 3) and ``locations`` (F, 3) are the poses' q as ``ChainState`` keeps
-    them; ``prior`` is ``ChainState.channels()`` of the pose before the first (continuity:
-    quaternions in one hemisphere, Euler angles unwrapped). The same values as ``channels``
+    them; ``prior`` is a ``ChainState.channels()`` result to be continuous with (the bake passes
+    the first pose's own: quaternions stay in its hemisphere, Euler angles unwrapped from it). The same values as ``channels``
     frame by frame, computed for the whole range at once where the mode allows it.
     """
     eulers = np.asarray(eulers, dtype=float)

@@ -77,6 +77,18 @@ def _depends_on(obj, armature, chain_bones, seen=None):
     return _depends_on(parent, armature, chain_bones, seen)
 
 
+def _animated_paths(armature):
+    """Data paths the armature's animation drives: its action, its enabled NLA strips, its drivers."""
+    from .keys import fcurves_of
+    from .layer import track_channels
+    paths = {fcurve.data_path for fcurve in fcurves_of(armature) or ()}
+    anim_data = armature.animation_data
+    if anim_data is not None:
+        paths.update(track_channels(anim_data))
+        paths.update(driver.data_path for driver in anim_data.drivers)
+    return paths
+
+
 class RigSession:
     """The servo of one armature: chain, limits, law settings and the moving-target estimate."""
 
@@ -100,6 +112,7 @@ class RigSession:
         self.translation_columns = np.array([i for i, d in enumerate(self.chain.dofs) if d.kind == "LOCATION"], dtype=int)
         self.phase = "FOCUS"
         self.approach = None                  # the last step's Approach (phase, distance, goal)
+        self._chosen = None                   # the targets a behaviour chose last step
 
     def model_blocker(self):
         """None if ``ChainModel`` may replace the depsgraph for this rig, else why not."""
@@ -112,6 +125,12 @@ class RigSession:
                 return f"target '{target.object.name}' moves with the chain"
         if _depends_on(self.chain.camera.parent, self.armature, set()):
             return "the eye camera's parent depends on the chain"
+        animated = _animated_paths(self.armature)
+        moves_root = any(d.kind == "LOCATION" for d in self.chain.dofs)
+        for index, name in enumerate(self.chain.bones):
+            for channel in ("location", "scale"):
+                if f'pose.bones["{name}"].{channel}' in animated and not (channel == "location" and index == 0 and moves_root):
+                    return f"the {channel} of bone '{name}' is animated"     # the model keeps them fixed
         return None
 
     def read_state(self):
@@ -147,6 +166,10 @@ class RigSession:
         primitives = read_targets(self.settings, self.intrinsics, depsgraph, self.spheres)
         if select is not None and dt > 0.0:
             primitives = select(primitives, R_wc, origin)
+            chosen = tuple(p.index for p in primitives)
+            if chosen != self._chosen:                # another target: its motion is not the last one's
+                self._chosen = chosen
+                self.reset_motion()
             if not primitives:
                 return self._rest_step(state, dt, rest_q)
         reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics, with_readings)

@@ -5,7 +5,10 @@ would glide along with it. ``step_feet`` reads the hips' path over the baked fra
 footholds that never slide (``gait.plan_feet``), bends each knee to reach its foothold
 (``gait.two_bone_knee``), turns that into the thigh and shin rotations of each leg, and keys
 them (generated keys, replaced only inside the range); a foot bone (the shin's child at its
-ankle) is keyed to stay level, as the body carries it. Any two-bone leg works: the legs are
+ankle) keeps its rest orientation relative to the body (the bone the thighs hang from): level
+on flat ground while the body stays upright. A foothold keeps the foot's offset from its hip
+in world axes, so on a turning path the feet do not turn with the body; the legs' own rotation
+locks and limits are not applied. Any two-bone leg works: the legs are
 named by ``thigh_left``/``shin_left``/``thigh_right``/``shin_right`` on the rig's settings;
 the shin's tail is the ankle. The knee bends the way it is bent in the rest pose (or, for a
 straight leg, toward the armature's front, -Y).
@@ -86,6 +89,25 @@ def foot_of(armature, shin):
     return None
 
 
+def user_leg_keys(armature, settings, frame_start, frame_end):
+    """'bone frame' of the first leg key in the range that is not a generated one (the walk would
+    replace it), or None. Only for legs that are set."""
+    from .keys import find_fcurve
+    legs = leg_bones(armature, settings)
+    if legs is None:
+        return None
+    names = [name for leg in legs for name in leg]
+    names += [foot for foot in (foot_of(armature, shin) for _, shin in legs) if foot]
+    for name in names:
+        for path in ("rotation_quaternion", "rotation_euler", "rotation_axis_angle"):
+            for index in range(4):
+                fcurve = find_fcurve(armature, f'pose.bones["{name}"].{path}', index)
+                for point in fcurve.keyframe_points if fcurve is not None else ():
+                    if frame_start - 1e-3 <= point.co[0] <= frame_end + 1e-3 and point.type != "GENERATED":
+                        return f"'{name}' at frame {point.co[0]:g}"
+    return None
+
+
 def step_feet(scene, armature, frames, step_length=None, lift=0.05):
     """Plan and key the legs' steps over ``frames`` (the baked range); returns a ``WalkReport``.
 
@@ -109,10 +131,16 @@ def step_feet(scene, armature, frames, step_length=None, lift=0.05):
                 hips[thigh].append(np.array(pose[thigh].head))
                 parent = pose[thigh].parent
                 parents[thigh].append(parent.matrix.copy() if parent is not None else Matrix.Identity(4))
-        scene.frame_set(frames[0])
-        ankles0 = [np.array(pose[shin].tail) for _, shin in legs]
     finally:
         scene.frame_set(original)
+    # where the feet stand at the start: the legs at rest, carried by the body at the first frame
+    # (not their evaluated pose, which may be an earlier walk's keys caught mid-step)
+    bones = armature.data.bones
+    ankles0 = []
+    for thigh, shin in legs:
+        parent_rest = bones[thigh].parent.matrix_local if bones[thigh].parent else Matrix.Identity(4)
+        carried = parents[thigh][0] @ parent_rest.inverted()
+        ankles0.append(np.array(carried @ bones[shin].tail_local))
 
     def to_world(points):
         return np.asarray(points) @ world[:3, :3].T + world[:3, 3]

@@ -13,12 +13,20 @@ from sample_scenes import approach as A
 from sample_scenes import scenarios as S
 
 
+def leg_keys(armature):
+    state = S.addon_module("rig.keys").channel_key_state(armature)
+    return {c: rows.tobytes() for c, rows in state.items() if any(leg in c[0] for leg in ("thigh", "shin", "foot"))}
+
+
 @pytest.fixture
 def baked(empty_scene):
     setup = A.build_approach()
     direct = A.bake_approach(setup, "DIRECT")
     two = A.bake_approach(setup, "TWO_PHASE")
+    stepped = leg_keys(setup.armature)                          # the operator's bake stepped the legs
+    assert len(stepped) >= 12                                   # thigh, shin, foot quaternions, both sides
     walk = S.addon_module("rig.walk").step_feet(setup.scene, setup.armature, range(A.FRAMES[0], A.FRAMES[1] + 1))
+    assert leg_keys(setup.armature) == stepped                  # planning again gives the same keys: its plan is the bake's
     return setup, two, direct, walk
 
 
@@ -98,3 +106,26 @@ def test_a_leg_set_wrong_is_refused_before_anything_changes(empty_scene):
         bpy.ops.eye_servo.bake(frame_start=1, frame_end=10)
     assert arm.animation_data is None or arm.animation_data.action is None or \
         not len(S.addon_module("rig.keys").fcurves_of(arm))
+
+
+def test_legs_with_keys_of_their_own_are_not_overwritten(empty_scene):
+    setup = A.build_approach()
+    arm = setup.armature
+    thigh = arm.pose.bones["thigh.L"]
+    thigh.rotation_quaternion = (0.98, 0.2, 0.0, 0.0)
+    thigh.keyframe_insert("rotation_quaternion", frame=50)        # an animator's key (type KEYFRAME)
+    before = S.addon_module("rig.keys").channel_key_state(arm)
+    bpy.context.view_layer.objects.active = arm
+    with pytest.raises(RuntimeError, match="would replace the leg keys of 'thigh.L' at frame 50"):
+        bpy.ops.eye_servo.bake(frame_start=A.FRAMES[0], frame_end=A.FRAMES[1])
+    after = S.addon_module("rig.keys").channel_key_state(arm)
+    assert before.keys() == after.keys() and all(before[c].tobytes() == after[c].tobytes() for c in before)
+
+
+def test_find_legs_says_so_when_there_are_none(empty_scene):
+    from rigs import rig_with_ball
+    armature, camera, ball = rig_with_ball(empty_scene)
+    bpy.context.view_layer.objects.active = armature
+    with pytest.raises(RuntimeError, match="no two-bone legs with the usual names"):
+        bpy.ops.eye_servo.legs_find()
+    assert not armature.eye_servo.thigh_left

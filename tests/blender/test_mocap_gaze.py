@@ -111,3 +111,34 @@ def test_layer_bake_and_clear_from_the_operators(bvh):
     after = channel_key_state(armature)
     assert after.keys() == clip_keys.keys()
     assert all(after[c].tobytes() == rows.tobytes() for c, rows in clip_keys.items())
+
+
+def test_gaze_from_the_hips_follows_the_walking_root(bvh):
+    """The chain from 'Hips', whose location the clip animates: the servo must see the root walk
+    (its own kinematics would keep the root where it was: the exact path is taken)."""
+    scene = bpy.context.scene
+    armature = bvh
+    scene.render.fps = 30
+    scene.frame_set(100)
+    hips = armature.matrix_world @ armature.pose.bones["Hips"].head
+    ball = add_ball(scene, (hips.x + 0.3, hips.y - 4.0, hips.z + 0.6))
+    bpy.context.view_layer.objects.active = armature
+    assert bpy.ops.eye_servo.setup(eye_bone="Head", root_bone="Hips") == {"FINISHED"}
+    settings = armature.eye_servo
+    settings.gain = 6.0
+    ball.select_set(True)
+    bpy.ops.eye_servo.target_add(kind="POINT")
+    clip_keys = channel_key_state(armature)
+    bake = Bake(scene, armature, 100, 180, bpy.context.evaluated_depsgraph_get, layer=True)
+    assert not bake.use_model and "location of bone 'Hips' is animated" in bake.blocker
+    while not bake.done:
+        bake.advance()
+    bake.finish()
+    after = channel_key_state(armature)
+    assert after.keys() == clip_keys.keys() and all(after[c].tobytes() == clip_keys[c].tobytes() for c in clip_keys)
+    errors = []
+    for frame in range(150, 181, 5):
+        scene.frame_set(frame)
+        v = world_to_camera_view(scene, settings.camera, ball.matrix_world.translation)
+        errors.append(np.hypot(v.x - 0.5, v.y - 0.5))
+    assert max(errors) < 5e-3, errors     # without the exact path: 0.055 (the root walked away from the model)

@@ -66,6 +66,8 @@ def test_behaviour_panel_shows_the_state_whatever_it_holds(empty_scene):
     behavior.mode, behavior.sub, behavior.active = "ATTEND", "GAZE", 0
     texts = all_labels(armature, scene)
     assert "State: Attend / Gaze" in texts and f"Looking at: {ball.name}" in texts and f"Stack (top first): {ball.name}" in texts
+    behavior.state = '{"stack": 3}'                                      # malformed: shown as '?', not raised
+    assert "Stack (top first): ?" in all_labels(armature, scene)
     behavior.state = "not json"                                          # broken data: shown, not raised
     behavior.active = 7                                                  # a target that is gone
     texts = all_labels(armature, scene)

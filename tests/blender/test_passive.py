@@ -109,3 +109,69 @@ def test_live_playback_runs_the_behaviour(empty_scene):
     scene.frame_set(1)                                           # back to the start: afresh
     assert settings.behavior.state == "" and settings.behavior.mode == "IDLE" and settings.behavior.active == -1
     settings.live = False
+
+
+def test_a_new_target_starts_a_new_motion_estimate(empty_scene):
+    """Feed-forward must not read the switch from one ball to another as the ball's own motion."""
+    setup = P.build_passive()
+    session = S.addon_module("rig.session").RigSession(setup.armature, setup.scene)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    state = session.read_state()
+    chosen = iter([0, 1, 0, 1, 2, 2, 2])
+
+    def alternate(primitives, R_wc, origin):
+        index = next(chosen)
+        return [p for p in primitives if p.index == index]
+
+    estimates = []
+    for _ in range(7):
+        state = session.step(state, depsgraph, 1 / 30, select=alternate).state
+        estimates.append(session.motion.estimate is not None)
+    assert estimates == [False, False, False, False, False, True, True]
+
+
+def test_an_unforeseen_error_in_a_layered_bake_leaves_nothing_muted(empty_scene, monkeypatch):
+    setup = P.build_passive()
+    arm = setup.armature
+    bpy.context.view_layer.objects.active = arm
+    assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=30) == {"FINISHED"}
+    layer = S.addon_module("rig.layer")
+    track = arm.animation_data.nla_tracks[layer.TRACK_NAME]
+    before = S.addon_module("rig.keys").channel_key_state(arm)
+    session = S.addon_module("rig.session")
+    calls = {"n": 0}
+    original = session.RigSession.step
+
+    def failing(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 5:
+            raise ValueError("boom")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(session.RigSession, "step", failing)
+    with pytest.raises(RuntimeError, match="internal error: ValueError: boom"):
+        bpy.ops.eye_servo.bake(frame_start=1, frame_end=30)
+    assert not track.mute                                         # the gaze track plays again
+    assert arm.as_pointer() not in S.addon_module("rig.live").baking
+    after = S.addon_module("rig.keys").channel_key_state(arm)
+    assert all(before[c].tobytes() == after[c].tobytes() for c in before)
+
+
+def test_a_bake_is_not_servoed_live_at_the_same_time(empty_scene):
+    """Live on while baking: the bake's frame changes must not run the live servo on the same rig."""
+    results = []
+    for live in (False, True):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        setup = P.build_passive()
+        setup.armature.eye_servo.live = live
+        bpy.context.view_layer.objects.active = setup.armature
+        assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=90) == {"FINISHED"}
+        setup.armature.eye_servo.live = False
+        results.append(S.addon_module("rig.keys").channel_key_state(setup.armature))
+        layer = S.addon_module("rig.layer")
+        gaze = layer.layer_key_state(setup.armature)
+        results.append(gaze)
+    assert results[0].keys() == results[2].keys()
+    assert all(results[0][c].tobytes() == results[2][c].tobytes() for c in results[0])
+    assert results[1].keys() == results[3].keys()
+    assert all(np.array_equal(results[1][c], results[3][c]) for c in results[1])
