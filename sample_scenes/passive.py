@@ -67,7 +67,7 @@ def build_passive():
     Layer Over Motion and Passive Perception on; nothing baked."""
     S.load_addon()
     scene = bpy.context.scene
-    outside = S.environment(scene, (0.5, -6.5, 2.6), (0.0, -0.5, 1.2), FRAMES)
+    outside = S.environment(scene, (2.6, -4.6, 2.2), (-0.1, -0.9, 1.15), FRAMES)
     armature = H.build_humanoid(scene)
     camera = H.add_eye_camera(armature)
     S.set_up_eye(armature, camera)
