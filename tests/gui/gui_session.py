@@ -431,7 +431,9 @@ def session(args, results):
               np.all(ray_px <= 1.0), f"ray {ray.round(4).tolist()}, error {ray_px.round(3).tolist()} px")
     region_3d.view_camera_zoom, region_3d.view_camera_offset = 0.0, (0.0, 0.0)
 
-    # 5. Bake from the panel's button (the modal bake, progress in the status bar).
+    # 5. Bake from the panel's button (the modal bake, progress in the status bar). Over 600
+    # frames: the bake is fast enough that 120 frames can end before a poll sees it running.
+    scene.frame_end = 600
     ui = region_of(area, "UI")
     move(ui.x + ui.width // 2, ui.y + ui.height // 2)
     yield 0.05
