@@ -3,19 +3,14 @@
 import bpy
 
 from ..addon.rig.behavior import reset
-from .common import active_armature, armature_poll
+from .common import ArmatureOperator, active_armature
 
 
-class EYE_SERVO_OT_behavior_reset(bpy.types.Operator):
+class EYE_SERVO_OT_behavior_reset(ArmatureOperator, bpy.types.Operator):
     """Forget what the character has seen: empty the stack and go back to idle"""
 
     bl_idname = "eye_servo.behavior_reset"
     bl_label = "Reset Behaviour"
-    bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return armature_poll(cls, context)
 
     def execute(self, context):
         reset(active_armature(context).eye_servo.behavior)

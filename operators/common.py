@@ -1,4 +1,4 @@
-"""What the operators share: finding the active rig."""
+"""What the operators share: finding the active rig, the usual operator on it."""
 
 
 def active_armature(context):
@@ -12,3 +12,13 @@ def armature_poll(cls, context):
         cls.poll_message_set("Select an armature first (make it the active object)")
         return False
     return True
+
+
+class ArmatureOperator:
+    """Mixin of an undoable operator on the active armature (``poll`` says why it is greyed out)."""
+
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return armature_poll(cls, context)

@@ -7,7 +7,7 @@ from ..addon.rig.chain import bone_chain, build_chain
 from ..addon.rig.errors import RigError
 from ..addon.rig.walk import LEG_PROPERTIES, guess_legs, leg_bones
 from ..addon.rig.session import RigSession, frame_time_step
-from .common import active_armature, armature_poll
+from .common import ArmatureOperator, active_armature, armature_poll
 
 
 def _make_eye_camera(context, armature, bone_name):
@@ -116,16 +116,11 @@ class EYE_SERVO_OT_step(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class EYE_SERVO_OT_legs_find(bpy.types.Operator):
+class EYE_SERVO_OT_legs_find(ArmatureOperator, bpy.types.Operator):
     """Fill the Walk's leg bones from the usual names (thigh.L / shin.L, LeftUpLeg / LeftLeg ...)"""
 
     bl_idname = "eye_servo.legs_find"
     bl_label = "Find Legs"
-    bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return armature_poll(cls, context)
 
     def execute(self, context):
         armature = active_armature(context)

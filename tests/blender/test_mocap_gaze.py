@@ -29,19 +29,25 @@ def bvh(empty_scene):
     addon_utils.disable("io_anim_bvh", default_set=True)
 
 
-def test_gaze_over_mocap_converges_and_keeps_the_clip(bvh):
+def gaze_rig(armature, root_bone, ball_offset):
+    """The clip at 30 fps (4 clip frames a scene frame: a brisk walk), a ball at ``ball_offset`` from
+    the hips at frame 100, the eye on 'Head' from ``root_bone`` (the operators), a point target on it."""
     scene = bpy.context.scene
-    armature = bvh
-    scene.render.fps = 30                               # 4 clip frames a scene frame: a brisk walk
+    scene.render.fps = 30
     scene.frame_set(100)
     hips = armature.matrix_world @ armature.pose.bones["Hips"].head
-    ball = add_ball(scene, (hips.x + 0.4, hips.y - 4.0, hips.z + 0.5))
+    ball = add_ball(scene, tuple(h + o for h, o in zip(hips, ball_offset)))
     bpy.context.view_layer.objects.active = armature
-    assert bpy.ops.eye_servo.setup(eye_bone="Head", root_bone="LowerBack") == {"FINISHED"}
+    assert bpy.ops.eye_servo.setup(eye_bone="Head", root_bone=root_bone) == {"FINISHED"}
     settings = armature.eye_servo
     settings.gain = 6.0
     ball.select_set(True)
     bpy.ops.eye_servo.target_add(kind="POINT")
+    return scene, armature, settings, ball
+
+
+def test_gaze_over_mocap_converges_and_keeps_the_clip(bvh):
+    scene, armature, settings, ball = gaze_rig(bvh, "LowerBack", (0.4, -4.0, 0.5))
     clip_keys = channel_key_state(armature)
     bake = Bake(scene, armature, 100, 220, bpy.context.evaluated_depsgraph_get, layer=True)
     while not bake.done:
@@ -116,18 +122,7 @@ def test_layer_bake_and_clear_from_the_operators(bvh):
 def test_gaze_from_the_hips_follows_the_walking_root(bvh):
     """The chain from 'Hips', whose location the clip animates: the servo must see the root walk
     (its own kinematics would keep the root where it was: the exact path is taken)."""
-    scene = bpy.context.scene
-    armature = bvh
-    scene.render.fps = 30
-    scene.frame_set(100)
-    hips = armature.matrix_world @ armature.pose.bones["Hips"].head
-    ball = add_ball(scene, (hips.x + 0.3, hips.y - 4.0, hips.z + 0.6))
-    bpy.context.view_layer.objects.active = armature
-    assert bpy.ops.eye_servo.setup(eye_bone="Head", root_bone="Hips") == {"FINISHED"}
-    settings = armature.eye_servo
-    settings.gain = 6.0
-    ball.select_set(True)
-    bpy.ops.eye_servo.target_add(kind="POINT")
+    scene, armature, settings, ball = gaze_rig(bvh, "Hips", (0.3, -4.0, 0.6))
     clip_keys = channel_key_state(armature)
     bake = Bake(scene, armature, 100, 180, bpy.context.evaluated_depsgraph_get, layer=True)
     assert not bake.use_model and "location of bone 'Hips' is animated" in bake.blocker
