@@ -6,7 +6,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 EXTENSION_CLI = $(firstword $(wildcard $(VENV)/lib/python3.11/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py))
 
-.PHONY: test test-4.2 test-blender build demo scenarios bench venv clean mocap
+.PHONY: test test-4.2 test-4.5 test-blender build demo scenarios bench venv clean mocap
 
 venv: $(VENV)/.ready
 
@@ -27,9 +27,12 @@ mocap:
 test: $(VENV)/.ready mocap
 	$(PY) -m pytest
 
-# The same suite with the Blender 4.2 LTS wheel, in its own venv.
+# The same suite with the Blender 4.2 LTS wheel, in its own venv; and with 4.5 LTS (slotted actions).
 test-4.2:
 	$(MAKE) test BPY=4.2.23 VENV=.venv-4.2
+
+test-4.5:
+	$(MAKE) test BPY=4.5.15 VENV=.venv-4.5
 
 # The extension zip, built and checked by Blender's own extension tool.
 build: $(VENV)/.ready
