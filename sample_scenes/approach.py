@@ -34,7 +34,7 @@ BALL_AT = (0.8, -4.5, 1.1)
 BALL_RADIUS = 0.12
 BALL_SIZE = 0.12                 # desired apparent radius, fraction of the image width
 WALK_SPEED = 0.9                 # m/s: short steps (soft-kneed legs), about 3.5 steps a second
-STEP_LENGTH = 0.26
+STEP_LENGTH = 0.25                # within the soft-kneed legs' reach (0.95 x 0.16 m / 0.6 lead = 0.253)
 SIZE_TOLERANCE = 5e-3            # view fractions: "seen as wanted"
 
 

@@ -20,7 +20,7 @@ from .keys import remove_keys, replace_keys
 from .live import ERROR_PROPERTY, baking, write_error_properties
 from .pose import channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
-from .walk import foot_of, leg_bones, step_feet, user_leg_keys
+from .walk import MIN_REACH, foot_of, leg_bones, leg_reach, step_feet, user_leg_keys
 
 #: Passive perception: keyed each frame with the index of the target looked at (-1: at rest).
 ACTIVE_PROPERTY = "eye_servo_active"
@@ -54,6 +54,10 @@ class Bake:
         if armature.eye_servo.use_root_translation and not layer:
             # a leg set wrong, or legs with keys of their own in the range, are refused before anything changes
             conflict = user_leg_keys(armature, armature.eye_servo, frame_start, frame_end)
+            legs = leg_bones(armature, armature.eye_servo)
+            if legs is not None and leg_reach(armature, legs) < MIN_REACH:
+                raise RigError(f"the legs are straight at rest (a foot reaches {leg_reach(armature, legs) * 100:.1f} cm "
+                               "forward): bend the knees a little in the rest pose so the feet can step, or clear the legs")
             if conflict:
                 raise RigError(f"the walk would replace the leg keys of {conflict}: clear the leg bones in the "
                                "Walk panel, or move those keys out of the bake range")

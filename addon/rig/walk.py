@@ -25,6 +25,10 @@ from .keys import replace_keys
 from .pose import channel_values, rotation_data_path
 
 LEG_PROPERTIES = ("thigh_left", "shin_left", "thigh_right", "shin_right")
+#: How far ahead of the body a foot lands, in steps (``gait.plan_feet``'s lead).
+LEAD = 0.6
+#: Shortest reach (m) a leg needs to step at all: a leg straight at rest cannot move its foot.
+MIN_REACH = 0.02
 
 
 class WalkReport(NamedTuple):
@@ -32,6 +36,7 @@ class WalkReport(NamedTuple):
     travel: float              # metres the hips travelled (horizontal)
     unreached: int             # frames where a foot could not reach its foothold (leg straight)
     plan: object               # the gait.FootPlan (ankle targets, planted flags, steps), world space
+    step_length: float         # the step length used (the rig's, or shorter if its legs cannot reach that far)
 
 
 def leg_bones(armature, settings):
@@ -80,6 +85,18 @@ def _rest_bend(armature, thigh, shin):
     return off / np.linalg.norm(off) if np.linalg.norm(off) > 1e-4 else np.array([0.0, -1.0, 0.0])
 
 
+def leg_reach(armature, legs):
+    """How far (m) each foot can reach ahead of or behind its hip at the rest hip height: the
+    smaller of sqrt((thigh + shin)^2 - d^2), d the rest hip-ankle distance."""
+    bones = armature.data.bones
+    reaches = []
+    for thigh, shin in legs:
+        length = bones[thigh].length + bones[shin].length
+        rest = (bones[shin].tail_local - bones[thigh].head_local).length
+        reaches.append(max(0.0, length * length - rest * rest) ** 0.5)
+    return min(reaches)
+
+
 def foot_of(armature, shin):
     """The shin's child that starts at its tail (the foot), if any."""
     bone = armature.data.bones[shin]
@@ -118,6 +135,8 @@ def step_feet(scene, armature, frames, step_length=None, lift=0.05):
     if legs is None:
         return None
     step_length = armature.eye_servo.step_length if step_length is None else step_length
+    # a planted foot goes from LEAD steps ahead of the body to LEAD steps behind: keep that within reach
+    step_length = min(step_length, 0.95 * leg_reach(armature, legs) / LEAD)
     frames = [int(f) for f in frames]
     original = scene.frame_current
     world = np.array(armature.matrix_world)
@@ -146,7 +165,7 @@ def step_feet(scene, armature, frames, step_length=None, lift=0.05):
         return np.asarray(points) @ world[:3, :3].T + world[:3, 3]
 
     plan = plan_feet(to_world(hips[legs[0][0]]), to_world(hips[legs[1][0]]), to_world(ankles0[0]),
-                     to_world(ankles0[1]), step_length=step_length, lift=lift)
+                     to_world(ankles0[1]), step_length=step_length, lead=LEAD, lift=lift)
     inverse = np.linalg.inv(world)
     unreached = 0
     for (thigh, shin), ankles in zip(legs, (plan.left, plan.right)):
@@ -190,4 +209,4 @@ def step_feet(scene, armature, frames, step_length=None, lift=0.05):
     mid = 0.5 * (to_world(hips[legs[0][0]]) + to_world(hips[legs[1][0]]))
     travel = float(np.sum(np.linalg.norm(np.diff(mid[:, :2], axis=0), axis=1)))
     scene.frame_set(original)
-    return WalkReport(len(plan.steps), travel, unreached, plan)
+    return WalkReport(len(plan.steps), travel, unreached, plan, step_length)

@@ -129,3 +129,18 @@ def test_find_legs_says_so_when_there_are_none(empty_scene):
     with pytest.raises(RuntimeError, match="no two-bone legs with the usual names"):
         bpy.ops.eye_servo.legs_find()
     assert not armature.eye_servo.thigh_left
+
+
+def test_straight_legs_are_refused_before_anything_changes(empty_scene):
+    setup = A.build_approach()
+    arm = setup.armature
+    with bpy.context.temp_override(active_object=arm, object=arm, selected_objects=[arm]):
+        bpy.ops.object.mode_set(mode="EDIT")
+        for side, x in (("L", 0.1), ("R", -0.1)):                  # knees straightened: hip, knee, ankle in a line
+            arm.data.edit_bones[f"thigh.{side}"].tail = (x, 0.0, 0.5)
+            arm.data.edit_bones[f"shin.{side}"].tail = (x, 0.0, 0.08)
+        bpy.ops.object.mode_set(mode="OBJECT")
+    bpy.context.view_layer.objects.active = arm
+    with pytest.raises(RuntimeError, match="the legs are straight at rest"):
+        bpy.ops.eye_servo.bake(frame_start=A.FRAMES[0], frame_end=A.FRAMES[1])
+    assert arm.animation_data is None or not len(S.addon_module("rig.keys").fcurves_of(arm) or ())

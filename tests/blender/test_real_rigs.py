@@ -91,3 +91,41 @@ def test_live_survives_saving_and_loading_the_file(empty_scene, tmp_path):
         scene.frame_set(frame)
     assert armature.eye_servo.status == ""
     assert [tuple(b.rotation_quaternion) for b in armature.pose.bones] != before
+
+
+def test_rigify_metarig_walks_up_to_a_distant_ball_without_sliding_its_feet(empty_scene, rigify):
+    """The walk on a rig it was not made for: the metarig's root 'spine' translates, its legs
+    (thigh.L, shin.L, foot.L ...) are found by name and stepped; its knees are almost straight at
+    rest, so the steps are shortened to what the legs can reach."""
+    scene = empty_scene
+    bpy.ops.object.armature_human_metarig_add()
+    metarig = bpy.context.active_object
+    head = metarig.matrix_world @ metarig.pose.bones["spine.006"].head
+    ball = add_ball(scene, (head.x + 0.5, head.y - 4.5, head.z - 0.5))
+    ball.scale = (1.2, 1.2, 1.2)
+    bpy.context.view_layer.objects.active = metarig
+    assert bpy.ops.eye_servo.setup(eye_bone="spine.006", root_bone="spine") == {"FINISHED"}
+    settings = metarig.eye_servo
+    settings.use_root_translation = True
+    settings.walk_speed = 0.9
+    assert bpy.ops.eye_servo.legs_find() == {"FINISHED"} and settings.thigh_left == "thigh.L"
+    ball.select_set(True)
+    bpy.ops.eye_servo.target_add(kind="SPHERE")
+    settings.targets[0].desired_radius = 0.12
+    bake = Bake(scene, metarig, 1, 200, bpy.context.evaluated_depsgraph_get)
+    while not bake.done:
+        bake.advance()
+    bake.finish()
+    assert np.linalg.norm(bake.errors[-1]) < 1e-4 and bake.session.phase == "COMPLETE"
+    walk = bake.walk
+    assert walk.travel > 3.0 and walk.steps >= 10 and walk.unreached == 0
+    assert walk.step_length < settings.step_length                 # shortened to the metarig's reach
+    ankles = []
+    for frame in range(1, 201):
+        scene.frame_set(frame)
+        ankles.append([np.array(metarig.matrix_world @ metarig.pose.bones[f"shin.{s}"].tail) for s in "LR"])
+    ankles = np.array(ankles)
+    for side, planted in enumerate((walk.plan.left_planted, walk.plan.right_planted)):
+        still = planted[1:] & planted[:-1]
+        moves = np.linalg.norm(np.diff(ankles[:, side], axis=0), axis=1)
+        assert moves[still].max() < 1e-3                          # m: planted feet stay put
