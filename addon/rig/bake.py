@@ -20,7 +20,7 @@ from .keys import remove_keys, replace_keys
 from .live import ERROR_PROPERTY, baking, write_error_properties
 from .pose import channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
-from .walk import MIN_REACH, foot_of, leg_bones, leg_reach, step_feet, user_leg_keys
+from .walk import MIN_REACH, leg_bones, leg_reach, step_feet, user_leg_keys, walk_bones
 
 #: Passive perception: keyed each frame with the index of the target looked at (-1: at rest).
 ACTIVE_PROPERTY = "eye_servo_active"
@@ -61,7 +61,7 @@ class Bake:
             if conflict:
                 raise RigError(f"the walk would replace the leg keys of {conflict}: clear the leg bones in the "
                                "Walk panel, or move those keys out of the bake range")
-        self.offsets = None            # layer mode: q minus the base q
+        self.offsets = None            # layer mode: q minus the base q of the frame
         self.perception = None         # passive perception: which target the eye servos now
         self.rest_q = None
         self.active_rows = []
@@ -117,53 +117,41 @@ class Bake:
         return self.session.step(state, self.depsgraph_of(), 0.0).error
 
     def advance(self):
-        """Servo one frame of the range."""
+        """Servo one frame of the range.
+
+        Over a base motion (``layer``) the pose is the base pose of this frame plus the
+        offsets integrated so far, and the moving-target estimate sees only the offsets.
+        """
         frame = self.frames[self.position]
         self.scene.frame_set(frame)
         depsgraph = self.depsgraph_of()
-        if self.layer:
-            return self._advance_layered(frame, depsgraph)
-        if self.state is None:
-            self.state = self.session.read_state()
-            self.rest_q = self.state.q.copy()            # passive perception rests in the starting pose
-            outcome = self.session.step(self.state, depsgraph, 0.0)
-            error = outcome.error
-        else:
-            if not self.use_model:
-                self.state.write()
-                depsgraph.update()
-            outcome = self.session.step(self.state, depsgraph, self.dt, use_model=self.use_model,
-                                        select=self.perception, rest_q=self.rest_q)
-            self.state = outcome.state
-            error = self._measure_after(self.state, outcome.primitives)
-        self._check_labels(frame, outcome.labels)
-        error = self._behavior_error(error)
-        self._record(self.state)
-        self.errors.append(error)
-        self.position += 1
-
-    def _advance_layered(self, frame, depsgraph):
-        base = self.session.read_state()               # the base motion's pose at this frame
-        state = base.copy()
-        if self.offsets is None:
-            self.offsets = np.zeros(base.q.size)
+        base = self.session.read_state() if self.layer else None      # the base motion's pose here
+        if self.state is None:                                         # the first frame only measures
+            state = base.copy() if self.layer else self.session.read_state()
+            self.rest_q = state.q.copy()           # passive perception rests in the starting pose
+            self.offsets = np.zeros(state.q.size)
             outcome = self.session.step(state, depsgraph, 0.0)
             error = outcome.error
         else:
-            state.q = base.q + self.offsets
+            if self.layer:
+                state = base.copy()
+                state.q = base.q + self.offsets
+                rest_q, motion_q = base.q, self.offsets
+            else:
+                state, rest_q, motion_q = self.state, self.rest_q, None
             if not self.use_model:
                 state.write()
                 depsgraph.update()
-            outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=self.offsets,
-                                        select=self.perception, rest_q=base.q)
+            outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=motion_q,
+                                        select=self.perception, rest_q=rest_q)
             state = outcome.state
-            self.offsets = state.q - base.q
+            if self.layer:
+                self.offsets = state.q - base.q
             error = self._measure_after(state, outcome.primitives)
         self._check_labels(frame, outcome.labels)
-        error = self._behavior_error(error)
+        self.errors.append(self._behavior_error(error))
         self.state = state
         self._record(state)
-        self.errors.append(error)
         self.position += 1
 
     def _record(self, state):
@@ -256,8 +244,7 @@ def clear_baked_keys(armature, frame_start, frame_end):
         legs = leg_bones(armature, armature.eye_servo) or ()
     except RigError:
         legs = ()
-    feet = [foot_of(armature, shin) for _, shin in legs]
-    for name in [bone for leg in legs for bone in leg] + [foot for foot in feet if foot]:
+    for name in walk_bones(armature, legs):
         mode = armature.pose.bones[name].rotation_mode
         for index in range(4 if mode in ("QUATERNION", "AXIS_ANGLE") else 3):
             removed += remove_keys(armature, f'pose.bones["{name}"].{rotation_data_path(mode)}', index, frame_start, frame_end)

@@ -5,8 +5,9 @@ For every armature whose ``eye_servo.live`` is on: when the frame advances by on
 fps, write the pose and, if ``record`` is on, key it. When the frame jumps (scrubbing,
 jumping to the start), re-read the pose at that frame and start again from it without
 integrating. With passive perception on, the behaviour picks the target each frame (its
-state is saved on the rig every frame; jumping to the scene's start resets it). Errors go to the rig's ``status`` (and the console once per message); the
-handler never raises.
+state is saved on the rig every frame; jumping to the scene's start resets it). Errors go
+to the rig's ``status`` (and the console once per message); the handler never raises.
+Rigs a bake is stepping (``baking``) are left alone.
 """
 
 import numpy as np

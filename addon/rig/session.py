@@ -177,7 +177,7 @@ class RigSession:
         if dt <= 0.0:
             return StepOutcome(state, task.error, task.labels, reading.targets, None, primitives)
         q = state.q
-        error, interaction, walk = self._two_phase(task, primitives, J, R_wc, origin)
+        error, interaction, walk = self._two_phase(reading, primitives, J, R_wc, origin)
         H = interaction @ J
         own = q if motion_q is None else motion_q
         velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
@@ -200,32 +200,31 @@ class RigSession:
         self.reset_motion()
         return StepOutcome(new_state, np.zeros(0), (), [], None, [])
 
-    def _two_phase(self, task, primitives, J, R_wc, origin):
+    def _two_phase(self, reading, primitives, J, R_wc, origin):
         """The rows the law uses and the approach velocity (``servo/approach.py``).
 
         With the root's translations free and a sphere target, the sphere's size row is left
         out while the eye walks toward it (FOCUS); the error reported stays the complete one.
         """
+        task = reading.task
         if self.translation_columns.size == 0 or self.settings.approach != "TWO_PHASE":
             return task.error, task.interaction, None
-        row = 0
-        for p in primitives:
-            rows = {"POINT": 2, "SPHERE": 3, "SPHERE_CENTRE": 2}.get(p.kind, 8)
-            if p.kind == "SPHERE":
-                try:
-                    goal = viewing_distance(p.radius, p.desired_size)
-                    self.approach = approach_step(self.phase, J, R_wc, origin, p.points[0], goal, self.translation_columns,
-                                                  self.settings.walk_speed, self.settings.gain)
-                except ServoError as exc:
-                    raise RigError(f"{p.label}: {exc}") from None
-                self.phase = self.approach.phase
-                if self.phase == "COMPLETE":
-                    return task.error, task.interaction, None
-                keep = np.ones(task.error.size, dtype=bool)
-                keep[row + 2] = False                     # the size row waits for the COMPLETE phase
-                return task.error[keep], task.interaction[keep], self.approach.velocity
-            row += rows
-        return task.error, task.interaction, None
+        sphere = next((i for i, p in enumerate(primitives) if p.kind == "SPHERE"), None)
+        if sphere is None:
+            return task.error, task.interaction, None
+        p = primitives[sphere]
+        try:
+            goal = viewing_distance(p.radius, p.desired_size)
+            self.approach = approach_step(self.phase, J, R_wc, origin, p.points[0], goal, self.translation_columns,
+                                          self.settings.walk_speed, self.settings.gain)
+        except ServoError as exc:
+            raise RigError(f"{p.label}: {exc}") from None
+        self.phase = self.approach.phase
+        if self.phase == "COMPLETE":
+            return task.error, task.interaction, None
+        keep = np.ones(task.error.size, dtype=bool)
+        keep[reading.rows[sphere].stop - 1] = False       # the size row (x, y, size) waits for COMPLETE
+        return task.error[keep], task.interaction[keep], self.approach.velocity
 
     def measure_with_model(self, state, primitives):
         """The error seen with ``state`` by the own kinematics, the targets as already read."""

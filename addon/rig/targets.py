@@ -40,6 +40,7 @@ class TargetReading(NamedTuple):
 class TaskReading(NamedTuple):
     task: object               # the stacked core Task
     targets: List[TargetReading]
+    rows: List[slice]          # each primitive's rows in the stacked task (always filled)
 
 
 class SphereCache:
@@ -126,7 +127,7 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
 
     ``with_readings`` False skips the per-target view fractions (only drawing needs them).
     """
-    tasks, readings = [], []
+    tasks, readings, rows = [], [], []
     row = 0
     for p in primitives:
         seen = (p.points - camera_origin) @ camera_rotation
@@ -148,10 +149,11 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
                                           intrinsics.view_fraction_from_normalized(current),
                                           intrinsics.view_fraction_from_normalized(p.desired), p.desired_radius))
         tasks.append(task)
+        rows.append(slice(row, row + size))
         row += size
     if len(tasks) == 1 and primitives[0].weight == 1.0:
-        return TaskReading(tasks[0], readings)
-    return TaskReading(stack_tasks(tasks, [p.weight for p in primitives]), readings)
+        return TaskReading(tasks[0], readings, rows)
+    return TaskReading(stack_tasks(tasks, [p.weight for p in primitives]), readings, rows)
 
 
 def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, spheres):

@@ -106,6 +106,12 @@ def foot_of(armature, shin):
     return None
 
 
+def walk_bones(armature, legs):
+    """Every bone the walk keys: the thighs, the shins and the feet they have."""
+    names = [name for leg in legs for name in leg]
+    return names + [foot for foot in (foot_of(armature, shin) for _, shin in legs) if foot]
+
+
 def user_leg_keys(armature, settings, frame_start, frame_end):
     """'bone frame' of the first leg key in the range that is not a generated one (the walk would
     replace it), or None. Only for legs that are set."""
@@ -113,9 +119,7 @@ def user_leg_keys(armature, settings, frame_start, frame_end):
     legs = leg_bones(armature, settings)
     if legs is None:
         return None
-    names = [name for leg in legs for name in leg]
-    names += [foot for foot in (foot_of(armature, shin) for _, shin in legs) if foot]
-    for name in names:
+    for name in walk_bones(armature, legs):
         for path in ("rotation_quaternion", "rotation_euler", "rotation_axis_angle"):
             for index in range(4):
                 fcurve = find_fcurve(armature, f'pose.bones["{name}"].{path}', index)
