@@ -42,6 +42,12 @@ class Bake:
         self.frames = list(range(frame_start, frame_end + 1))
         self.original_frame = scene.frame_current
         self.blocker = "asked for the exact path" if exact else self.session.model_blocker()
+        self.trajectory = None            # the targets' world matrices over the range (no frame changes)
+        self.frame_reason = None          # why the bake changes frame every frame, if it does
+        if self.use_model:
+            self.session.freeze_targets()
+            if not layer:
+                self._plan_without_frame_changes(depsgraph_of())
         self.dt = frame_time_step(scene) / max(1, scene.frame_step)
         self.position = 0
         self.eulers, self.locations = [], []    # the chain's q at every baked frame
@@ -75,6 +81,21 @@ class Bake:
             self._unmute = gaze_muted(armature)      # the bake reads the base motion alone
             self._unmute.__enter__()
         baking.add(armature.as_pointer())            # the live handler keeps off this rig meanwhile
+
+    def _plan_without_frame_changes(self, depsgraph):
+        """On the own kinematics, the frame changes only move the targets: when their motion (and
+        the chain's root) follows from their own F-Curves, compute it for the whole range now."""
+        from .trajectory import Trajectory, foreign_frame_handlers
+        foreign = foreign_frame_handlers()
+        if foreign:
+            self.frame_reason = f"other frame-change handlers may move things ({', '.join(foreign)})"
+            return
+        self.frame_reason = self.session.root_motion()
+        if self.frame_reason:
+            return
+        self.trajectory, self.frame_reason = Trajectory.build(self.session.reader.objects, self.frames, depsgraph)
+        if self.trajectory is not None:
+            self.session.static_root = True
 
     @property
     def use_model(self):
@@ -123,14 +144,19 @@ class Bake:
         offsets integrated so far, and the moving-target estimate sees only the offsets.
         """
         frame = self.frames[self.position]
-        self.scene.frame_set(frame)
+        world_of = None
+        if self.trajectory is None or self.position == 0:
+            self.scene.frame_set(frame)
+        if self.trajectory is not None:
+            trajectory = self.trajectory
+            world_of = lambda obj: trajectory.world(obj, frame)      # noqa: E731
         depsgraph = self.depsgraph_of()
         base = self.session.read_state() if self.layer else None      # the base motion's pose here
         if self.state is None:                                         # the first frame only measures
             state = base.copy() if self.layer else self.session.read_state()
             self.rest_q = state.q.copy()           # passive perception rests in the starting pose
             self.offsets = np.zeros(state.q.size)
-            outcome = self.session.step(state, depsgraph, 0.0)
+            outcome = self.session.step(state, depsgraph, 0.0, use_model=self.use_model)
             error = outcome.error
         else:
             if self.layer:
@@ -143,7 +169,7 @@ class Bake:
                 state.write()
                 depsgraph.update()
             outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=motion_q,
-                                        select=self.perception, rest_q=rest_q)
+                                        select=self.perception, rest_q=rest_q, world_of=world_of)
             state = outcome.state
             if self.layer:
                 self.offsets = state.q - base.q

@@ -17,26 +17,13 @@ says when it is not (inherit options, a scene that depends on the chain's pose).
 """
 
 import numpy as np
+from mathutils import Euler, Matrix, Vector
 
 from ..servo import BLENDER_TO_CAMERA, camera_jacobian
 from ..servo.kinematics import camera_twist_jacobian
 
 UNIT = np.eye(3)
 AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
-
-
-def _elemental_parts():
-    """Per axis k: the rotation about k by angle t is FIXED[k] + cos t COSINE[k] + sin t SINE[k]."""
-    fixed, cosine, sine = np.zeros((3, 3, 3)), np.zeros((3, 3, 3)), np.zeros((3, 3, 3))
-    for k in range(3):
-        i, j = (k + 1) % 3, (k + 2) % 3
-        fixed[k, k, k] = 1.0
-        cosine[k, i, i] = cosine[k, j, j] = 1.0
-        sine[k, i, j], sine[k, j, i] = -1.0, 1.0
-    return fixed, cosine, sine
-
-
-_FIXED, _COSINE, _SINE = _elemental_parts()
 
 
 def _axis_rotation(axis, angle):
@@ -132,8 +119,8 @@ class ChainModel:
     Built from the evaluated scene once (rest offsets, the root's parent pose, the camera's
     offset from the eye bone, the bones' location and scale channels); ``update_root`` takes
     the root's parent pose and the armature's world matrix of a new frame. The bake's hot
-    path: every bone's rotation (and the axes of its Euler angles) is computed in one pass
-    of stacked arrays, then only the parent-to-child products go bone by bone.
+    path runs on mathutils matrices (single precision, as Blender's own evaluation): on
+    4x4 matrices its products cost a tenth of numpy's call overhead.
     """
 
     def __init__(self, chain, armature_world, parent_matrix, pose_matrices, camera_world, locations, scales):
@@ -151,34 +138,13 @@ class ChainModel:
                 parent_rest = np.array(armature[chain.bones[index - 1]].matrix_local)
             rest_offsets.append(np.linalg.inv(parent_rest) @ rest)
         self.rest_offsets = np.array(rest_offsets)
-        self.armature_world = np.asarray(armature_world, dtype=float)
-        self.parent_matrix = np.asarray(parent_matrix, dtype=float)
-        eye_world = self.armature_world @ np.asarray(pose_matrices[-1], dtype=float)
+        eye_world = np.asarray(armature_world, dtype=float) @ np.asarray(pose_matrices[-1], dtype=float)
         self.camera_offset = np.linalg.inv(eye_world) @ np.asarray(camera_world, dtype=float)
         self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
         self.prismatic = np.array([d.kind == "LOCATION" for d in chain.dofs])
-        count = len(chain.bones)
-        self._bones = np.arange(count)
-        # per bone, the axis of its first, second and third elemental rotation (R = R3 R2 R1)
-        self._stages = np.array([[AXIS_INDEX[c] for c in order] for order in chain.orders]).T
-        rotation = [(i, d.bone, d.axis) for i, d in enumerate(chain.dofs) if d.kind == "ROTATION"]
-        self._rotation_slots = np.array([r[0] for r in rotation], dtype=int)
-        self._rotation_bones = np.array([r[1] for r in rotation], dtype=int)
-        self._rotation_axes = np.array([r[2] for r in rotation], dtype=int)
-        location = [(i, d.axis) for i, d in enumerate(chain.dofs) if d.kind == "LOCATION"]
-        self._location_slots = np.array([r[0] for r in location], dtype=int)
-        self._location_axes = np.array([r[1] for r in location], dtype=int)
-        stages = self._stages
-        self._fixed, self._cosine, self._sine = _FIXED[stages], _COSINE[stages], _SINE[stages]
-        # _pick[k][b] keeps column stages[k][b] of a matrix (right product); the third angle's axis is constant
-        self._pick = np.zeros((3, count, 3, 3))
-        for k in range(3):
-            self._pick[k, self._bones, stages[k], stages[k]] = 1.0
-        self._third_axis = self._pick[2].copy()
-        self._bases = np.zeros((count, 4, 4))
-        self._bases[:, :3, 3] = self.locations
-        self._bases[:, 3, 3] = 1.0
-        self._last = None
+        self.armature_world = self.parent_matrix = None
+        self._prepare()
+        self.update_root(armature_world, parent_matrix)
 
     @staticmethod
     def exact(chain):
@@ -192,70 +158,104 @@ class ChainModel:
         return None
 
     def update_root(self, armature_world, parent_matrix):
-        self.armature_world = np.asarray(armature_world, dtype=float)
-        self.parent_matrix = np.asarray(parent_matrix, dtype=float)
+        armature_world = np.asarray(armature_world, dtype=float)
+        parent_matrix = np.asarray(parent_matrix, dtype=float)
+        if self.armature_world is not None and np.array_equal(armature_world, self.armature_world) \
+                and np.array_equal(parent_matrix, self.parent_matrix):
+            return                       # the same root: the last pose computed stays valid
+        self.armature_world, self.parent_matrix = armature_world, parent_matrix
+        self._world = Matrix(self.armature_world.tolist())
+        self._parent = Matrix(self.parent_matrix.tolist())
+        self._last = None
 
-    def _rotations(self, euler):
-        """(R, axes): every bone's basis rotation, and the axes of its Euler angles x, y, z (columns), in P.
-
-        Elemental rotation about axis k by (c, s): FIXED[k] + c * COSINE[k] + s * SINE[k]; the
-        three stages of every bone at once. The axes: the third angle's is its unit axis, the
-        second's the third rotation's column, the first's the product of the outer two's.
-        """
-        angles = euler[self._bones, self._stages]           # (3, bones): first, second, third
-        elemental = self._fixed + np.cos(angles)[:, :, None, None] * self._cosine \
-            + np.sin(angles)[:, :, None, None] * self._sine
-        first, second, third = elemental
-        outer = third @ second
-        R = outer @ first
-        axes = self._third_axis + third @ self._pick[1] + outer @ self._pick[0]
-        return R, axes
+    def _prepare(self):
+        """The mathutils constants of the hot path (3x3 and 4x4 products cost ~0.05 us there,
+        against ~0.7 us for a numpy call on arrays this small)."""
+        self._rest = [Matrix(r.tolist()) for r in self.rest_offsets]
+        self._offset = Matrix(self.camera_offset.tolist())
+        self._locations = [Vector(v) for v in self.locations]
+        self._scale_vectors = [Vector(v) for v in self.scales]
+        self._plan = []                 # per DoF: (bone, stage of its Euler angle or -1, location axis or -1)
+        for dof in self.chain.dofs:
+            order = self.chain.orders[dof.bone]
+            if dof.kind == "ROTATION":
+                self._plan.append((dof.bone, order.index("XYZ"[dof.axis]), -1))
+            else:
+                self._plan.append((dof.bone, -1, dof.axis))
 
     def _forward(self, state):
-        """(pose matrices (bones, 4, 4), frames P before each basis, Euler axes in P), armature space.
-
-        The last result is kept (the bake measures a pose, then servoes from it next frame).
-        """
-        key = (state.key(), self.parent_matrix.tobytes())
+        """(pose matrices, frames P before each basis, Euler objects) of the bones, armature space,
+        as mathutils matrices. The last result is kept (the bake measures a pose, then servoes
+        from it next frame)."""
+        key = state.key()
         if self._last is not None and self._last[0] == key:
             return self._last[1]
-        R, axes = self._rotations(state.euler)
-        bases = self._bases.copy()
-        bases[:, :3, :3] = R * self.scales[:, None, :]
-        if self.moves_root:
-            bases[0, :3, 3] = state.location
-        offsets = self.rest_offsets @ bases               # rest offset then basis, every bone at once
-        matrices = np.empty_like(bases)
-        parent = self.parent_matrix
-        for index in range(len(self._bones)):             # only the parent-to-child products go one by one
-            parent = matrices[index] = parent @ offsets[index]
-        parents = np.concatenate((self.parent_matrix[None], matrices[:-1]))
-        frames = parents @ self.rest_offsets
-        result = (matrices, frames, axes)
+        matrix = self._parent
+        matrices, frames, eulers = [], [], []
+        orders = self.chain.orders
+        for index, angles in enumerate(state.euler.tolist()):
+            frame = matrix @ self._rest[index]
+            euler = Euler(angles, orders[index])
+            location = Vector(state.location) if index == 0 and self.moves_root else self._locations[index]
+            matrix = frame @ Matrix.LocRotScale(location, euler, self._scale_vectors[index])
+            matrices.append(matrix)
+            frames.append(frame)
+            eulers.append(euler)
+        result = (matrices, frames, eulers)
         self._last = (key, result)
         return result
 
     def pose_matrices(self, state):
         """Armature-space matrices of the chain bones for ``state`` (bones, 4, 4)."""
-        return self._forward(state)[0]
+        return np.array([np.array(m) for m in self._forward(state)[0]])
 
     def camera_world(self, pose_matrices):
         return self.armature_world @ pose_matrices[-1] @ self.camera_offset
 
+    def _camera(self, matrices):
+        """(x, y, z, origin) of the eye camera in the core's convention (x right, y down, z forward), world."""
+        camera = self._world @ matrices[-1] @ self._offset
+        columns = camera.to_3x3().col
+        return columns[0].normalized(), -columns[1].normalized(), -columns[2].normalized(), camera.translation
+
+    def camera_pose(self, state):
+        """(R_wc, origin) of the eye camera for ``state``."""
+        x, y, z, origin = self._camera(self._forward(state)[0])
+        return np.array((x, y, z)).T, np.array(origin)
+
     def jacobian(self, state):
-        """(J, R_wc, origin, pose matrices) for ``state``."""
-        matrices, frames, local_axes = self._forward(state)
-        world = self.armature_world
-        R_wc, origin = camera_frame(world @ matrices[-1] @ self.camera_offset)
-        axes = np.empty((self.chain.size, 3))
-        pivots = np.empty((self.chain.size, 3))
-        linear = world[:3, :3]
-        if self._rotation_slots.size:
-            world_axes = (linear @ frames[:, :3, :3] @ local_axes)[self._rotation_bones, :, self._rotation_axes]
-            axes[self._rotation_slots] = world_axes / np.sqrt(np.einsum("ij,ij->i", world_axes, world_axes))[:, None]
-            pivots[self._rotation_slots] = (matrices[:, :3, 3] @ linear.T + world[:3, 3])[self._rotation_bones]
-        if self._location_slots.size:      # a unit of location moves the root's head along P's (scaled) axis
-            axes[self._location_slots] = (linear @ frames[0, :3, :3])[:, self._location_axes].T
-            pivots[self._location_slots] = matrices[0, :3, 3] @ linear.T + world[:3, 3]
-        J = camera_twist_jacobian(axes, pivots, self.prismatic, R_wc, origin)
-        return J, R_wc, origin, matrices
+        """(J, R_wc, origin, None) for ``state``: the camera twist's columns (camera frame)
+        of every DoF, a revolute joint about its Euler axis or the root's translation."""
+        matrices, frames, eulers = self._forward(state)
+        x, y, z, origin = self._camera(matrices)
+        world = self._world
+        linear_world = world.to_3x3()
+        columns = []
+        bone_axes = {}
+        for bone, stage, location_axis in self._plan:
+            if stage >= 0:
+                axes = bone_axes.get(bone)
+                if axes is None:
+                    axes = bone_axes[bone] = self._euler_axes(linear_world @ frames[bone].to_3x3(), eulers[bone],
+                                                              self.chain.orders[bone])
+                axis = axes[stage]
+                lever = origin - world @ matrices[bone].translation
+                linear = axis.cross(lever)
+                columns.append((x.dot(linear), y.dot(linear), z.dot(linear), x.dot(axis), y.dot(axis), z.dot(axis)))
+            else:   # a unit of location moves the root's head along P's (scaled) axis
+                axis = (linear_world @ frames[0].to_3x3()).col[location_axis]
+                columns.append((x.dot(axis), y.dot(axis), z.dot(axis), 0.0, 0.0, 0.0))
+        J = np.array(columns).T
+        return J, np.array((x, y, z)).T, np.array(origin), None
+
+    @staticmethod
+    def _euler_axes(frame, euler, order):
+        """World unit axes of the Euler angles of stages first, second, third (R = R3 R2 R1):
+        the third's is its own axis, the second's turned by R3, the first's by R3 R2."""
+        first, second, third = order
+        angles = dict(zip("XYZ", euler))
+        outer = Matrix.Rotation(angles[third], 3, third)
+        middle = outer @ Matrix.Rotation(angles[second], 3, second)
+        unit = {"X": Vector((1.0, 0.0, 0.0)), "Y": Vector((0.0, 1.0, 0.0)), "Z": Vector((0.0, 0.0, 1.0))}
+        return ((frame @ (middle @ unit[first])).normalized(), (frame @ (outer @ unit[second])).normalized(),
+                (frame @ unit[third]).normalized())

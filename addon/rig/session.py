@@ -19,7 +19,8 @@ from .chain import build_chain
 from .errors import RigError
 from .kinematics import ChainModel, camera_frame, chain_jacobian
 from .pose import ChainState
-from .targets import SphereCache, intrinsics_of, read_targets, tasks_for_camera
+from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
+from .trajectory import TRANSFORM_PATHS, unsupported
 
 
 class StepOutcome(NamedTuple):
@@ -113,6 +114,44 @@ class RigSession:
         self.phase = "FOCUS"
         self.approach = None                  # the last step's Approach (phase, distance, goal)
         self._chosen = None                   # the targets a behaviour chose last step
+        self.reader = None                    # the targets read once (``freeze_targets``), else every step
+        self.static_root = False              # the root's frame is fixed (``root_motion``): read it once
+
+    def freeze_targets(self):
+        """Read the targets' settings once from now on (a bake: they cannot change meanwhile)."""
+        self.reader = TargetReader(self.settings, self.intrinsics, self.spheres)
+        return self.reader
+
+    def root_motion(self):
+        """None when the frame the chain hangs from and the eye camera's offset never change with
+        the frame (the armature, the root's parent bones and the camera are not animated), else why."""
+        armature, chain = self.armature, self.chain
+        reason = unsupported(armature)
+        if reason:
+            return reason
+        bones = armature.data.bones
+        ancestors = []
+        bone = bones[chain.bones[0]].parent
+        while bone is not None:
+            ancestors.append(bone.name)
+            bone = bone.parent
+        animated = _animated_paths(armature)
+        if any(path in TRANSFORM_PATHS for path in animated):
+            return f"the armature '{armature.name}' is animated"
+        for name in ancestors:
+            if any(path.startswith(f'pose.bones["{name}"]') for path in animated):
+                return f"bone '{name}', a parent of the chain, is animated"
+            if any(not c.mute for c in armature.pose.bones[name].constraints):
+                return f"bone '{name}', a parent of the chain, has constraints"
+        camera = chain.camera
+        if any(not c.mute for c in camera.constraints) or camera.animation_data is not None and (
+                len(camera.animation_data.drivers) or camera.animation_data.action is not None
+                or len(camera.animation_data.nla_tracks)):
+            return f"the eye camera '{camera.name}' is animated"
+        data_anim = camera.data.animation_data
+        if data_anim is not None and (data_anim.action is not None or len(data_anim.drivers)):
+            return f"the eye camera's lens '{camera.data.name}' is animated"
+        return None
 
     def model_blocker(self):
         """None if ``ChainModel`` may replace the depsgraph for this rig, else why not."""
@@ -145,13 +184,15 @@ class RigSession:
             if self.model is None:
                 armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated_chain(self.chain, depsgraph)
                 self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
-            self.model.update_root(*evaluated_root(self.chain, depsgraph))
+            if not self.static_root:
+                self.model.update_root(*evaluated_root(self.chain, depsgraph))
             J, R_wc, origin, _ = self.model.jacobian(state)
             return J, R_wc, origin
         armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
         return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
 
-    def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None):
+    def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None,
+             world_of=None):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
@@ -161,9 +202,11 @@ class RigSession:
         motion (over a base motion: the layer's offsets, so the base counts as a disturbance).
         ``select(primitives, R_wc, origin)``: the targets to servo on now (a behaviour, e.g.
         ``behavior.Perception``); when it returns none the chain goes back toward ``rest_q``.
+        ``world_of(obj)``: the targets' world matrices (default: the depsgraph's).
         """
         J, R_wc, origin = self._camera_and_jacobian(state, depsgraph, use_model)
-        primitives = read_targets(self.settings, self.intrinsics, depsgraph, self.spheres)
+        reader = self.reader or TargetReader(self.settings, self.intrinsics, self.spheres)
+        primitives = reader.at(world_of or evaluated_world(depsgraph))
         if select is not None and dt > 0.0:
             primitives = select(primitives, R_wc, origin)
             chosen = tuple(p.index for p in primitives)
@@ -228,6 +271,5 @@ class RigSession:
 
     def measure_with_model(self, state, primitives):
         """The error seen with ``state`` by the own kinematics, the targets as already read."""
-        matrices = self.model.pose_matrices(state)
-        R_wc, origin = camera_frame(self.model.camera_world(matrices))
+        R_wc, origin = self.model.camera_pose(state)
         return tasks_for_camera(primitives, R_wc, origin, self.intrinsics, False).task.error

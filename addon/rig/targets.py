@@ -49,7 +49,8 @@ class SphereCache:
     def __init__(self):
         self._spheres = {}
 
-    def world_sphere(self, obj, world):
+    def local_sphere(self, obj):
+        """(centre, radius) of the object's bounding sphere in its own coordinates."""
         key = (obj.name, obj.data.name if obj.data is not None else "")
         found = self._spheres.get(key)
         if found is None:
@@ -63,7 +64,10 @@ class SphereCache:
             else:
                 radius = 0.5 * float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
             found = self._spheres[key] = (centre, radius)
-        centre, radius = found
+        return found
+
+    def world_sphere(self, obj, world):
+        centre, radius = self.local_sphere(obj)
         scale = float(np.max(np.linalg.norm(world[:3, :3], axis=0)))
         return world[:3, :3] @ centre + world[:3, 3], radius * scale
 
@@ -83,43 +87,81 @@ class TargetPrimitive(NamedTuple):
     weight: float
 
 
+class TargetReader:
+    """The rig's enabled targets, read once from its settings; ``at`` places them at a frame.
+
+    Everything but the objects' world matrices (kinds, desired positions, weights, the
+    meshes' local spheres and corners) is read when the reader is made, so a bake reads
+    only the matrices per frame. ``world_of(obj)`` gives an object's 4x4 world matrix
+    (default: the depsgraph's evaluated ``matrix_world``).
+    """
+
+    def __init__(self, settings, intrinsics, spheres):
+        self.entries = []                   # (target's object, kind, local points or None, template)
+        for index, target in enumerate(settings.targets):
+            if not target.enabled or target.weight <= 0.0:
+                continue
+            obj = target.object
+            if obj is None:
+                raise RigError(f"target {index + 1} has no object (it was deleted or never set)")
+            label = f"target {index + 1} ('{obj.name}')"
+            radius, size, fraction, local = 0.0, 0.0, 0.0, None
+            if target.kind == "POINT":
+                desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
+            elif target.kind in ("SPHERE", "SPHERE_CENTRE"):
+                if target.radius > 0.0:
+                    radius = target.radius
+                else:
+                    local, radius = spheres.local_sphere(obj)
+                    local = local[None, :]
+                if radius <= 0.0:
+                    raise RigError(f"{label} has no size to see: give it a radius")
+                desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
+                if target.kind == "SPHERE":
+                    fraction = target.desired_radius
+                    size = intrinsics.normalized_length_from_width_fraction(fraction)
+            elif target.kind == "POLYGON":
+                local = _mesh_corners(obj, label)
+                desired = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
+            else:
+                raise RigError(f"{label} has an unknown kind '{target.kind}'")
+            template = TargetPrimitive(index, obj.name, label, target.kind, None, radius, desired, size,
+                                       fraction, target.weight)
+            self.entries.append((obj, local, template))
+        if not self.entries:
+            raise RigError("no enabled target: add one (select an object, then Add Target)")
+
+    @property
+    def objects(self):
+        return [obj for obj, _, _ in self.entries]
+
+    def at(self, world_of):
+        """The targets as world-space primitives, each object's world matrix given by ``world_of``."""
+        primitives = []
+        for obj, local, template in self.entries:
+            try:
+                world = world_of(obj)
+            except ReferenceError:
+                raise RigError(f"target {template.index + 1}'s object was deleted") from None
+            if local is None:
+                points = world[None, :3, 3]
+            else:
+                points = local @ world[:3, :3].T + world[:3, 3]
+            radius = template.radius
+            if local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):     # the mesh's sphere scales with it
+                radius = template.radius * float(np.max(np.linalg.norm(world[:3, :3], axis=0)))
+            primitives.append(template._replace(points=points, radius=radius))
+        return primitives
+
+
+def evaluated_world(depsgraph):
+    """``world_of`` for ``TargetReader.at``: the objects' evaluated world matrices."""
+    return lambda obj: np.array(obj.evaluated_get(depsgraph).matrix_world)
+
+
 def read_targets(settings, intrinsics, depsgraph, spheres):
     """The rig's enabled targets as world-space primitives (the only scene reads of a task)."""
-    primitives = []
-    for index, target in enumerate(settings.targets):
-        if not target.enabled or target.weight <= 0.0:
-            continue
-        obj = target.object
-        if obj is None:
-            raise RigError(f"target {index + 1} has no object (it was deleted or never set)")
-        label = f"target {index + 1} ('{obj.name}')"
-        world = np.array(obj.evaluated_get(depsgraph).matrix_world)
-        radius, size, fraction = 0.0, 0.0, 0.0
-        if target.kind == "POINT":
-            points = world[None, :3, 3]
-            desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
-        elif target.kind in ("SPHERE", "SPHERE_CENTRE"):
-            if target.radius > 0.0:
-                centre, radius = world[:3, 3], target.radius
-            else:
-                centre, radius = spheres.world_sphere(obj, world)
-            if radius <= 0.0:
-                raise RigError(f"{label} has no size to see: give it a radius")
-            points = centre[None, :]
-            desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
-            if target.kind == "SPHERE":
-                fraction = target.desired_radius
-                size = intrinsics.normalized_length_from_width_fraction(fraction)
-        elif target.kind == "POLYGON":
-            points = _mesh_corners(obj, world, label)
-            desired = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
-        else:
-            raise RigError(f"{label} has an unknown kind '{target.kind}'")
-        primitives.append(TargetPrimitive(index, obj.name, label, target.kind, points, radius, desired, size,
-                                          fraction, target.weight))
-    if not primitives:
-        raise RigError("no enabled target: add one (select an object, then Add Target)")
-    return primitives
+    return TargetReader(settings, intrinsics, spheres).at(evaluated_world(depsgraph))
 
 
 def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, with_readings=True):
@@ -161,10 +203,10 @@ def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, 
     return tasks_for_camera(read_targets(settings, intrinsics, depsgraph, spheres), camera_rotation, camera_origin, intrinsics)
 
 
-def _mesh_corners(obj, world, label):
+def _mesh_corners(obj, label):
+    """The first four vertices of a mesh (its corners), in its own coordinates."""
     if obj.type != "MESH" or len(obj.data.vertices) < 4:
         raise RigError(f"{label} must be a mesh with at least 4 vertices (its corners) to be a polygon target")
     co = np.empty(len(obj.data.vertices) * 3)
     obj.data.vertices.foreach_get("co", co)
-    local = co.reshape(-1, 3)[:4]
-    return local @ world[:3, :3].T + world[:3, 3]
+    return co.reshape(-1, 3)[:4].copy()

@@ -99,23 +99,102 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
         raise ServoError(f"the limits are for {limits.size} joints but H has {n} columns")
     # One finite sum stands for all finite entries (NaN and inf propagate through it);
     # H is checked through its singular values in servo_step.
-    if not math.isfinite(error.sum() + q.sum()):
+    if not math.isfinite(float(error.sum() + q.sum())):
         raise ServoError("the error or q contains NaN or infinite values")
     if not (math.isfinite(dt) and dt > 0.0):
         raise ServoError(f"the time step must be a positive number, got {dt}")
     scale = None
     if weights is not None:
         weights = np.asarray(weights, dtype=float)
-        if weights.shape != (n,) or not np.isfinite(weights).all() or (weights < 0).any():
+        total = float(weights.sum()) if weights.shape == (n,) else math.nan
+        if not math.isfinite(total) or float(weights.min()) < 0.0:
             raise ServoError(f"joint weights must be {n} non-negative numbers")
-        if not weights.any():
+        if total == 0.0:
             raise ServoError("every joint has weight 0, so nothing can move")
         scale = np.sqrt(weights)
     if feature_velocity is not None:
         feature_velocity = np.asarray(feature_velocity, dtype=float)
-        if feature_velocity.shape != (l,) or not np.isfinite(feature_velocity).all():
+        if feature_velocity.shape != (l,) or not math.isfinite(float(feature_velocity.sum())):
             raise ServoError(f"the feature velocity must be {l} finite numbers")
     return H, error, q, scale, feature_velocity
+
+
+class _TaskSpace:
+    """H D (D the joint scale) split into its task space (eq. 6) and its kernel.
+
+    ``rank`` m, ``top`` the largest singular value; ``combine(rate)`` gives (C rate, C H)
+    with C = U_m^T; ``solve(task_rate)`` the minimum-norm y with (C H D) y = task_rate;
+    ``kernel()`` a matrix K (n x k) with K K^T the projector onto Ker(H D) (an orthonormal
+    basis, or the projector itself: every use below, K K^T x or K (S K)^+, is the same for
+    both). One or two independent rows, nearly every frame, are solved with the closed-form
+    inverse of the Gram matrix (H D)(H D)^T, for which C may be the identity (any orthogonal
+    C gives the same step); otherwise, or when the rows are nearly dependent, by SVD.
+    """
+
+    def __init__(self, H, Hs, tolerance):
+        self.H, self.Hs = H, Hs
+        self._kernel = None
+        self.gram_inverse = None
+        l, n = Hs.shape
+        if l <= 2 and l < n:
+            self._try_gram(Hs, tolerance)
+        if self.gram_inverse is None:
+            self._svd(Hs, tolerance)
+
+    def _try_gram(self, Hs, tolerance):
+        G = (Hs @ Hs.T).tolist()
+        if len(G) == 1:
+            largest = smallest = G[0][0]
+            inverse = [[1.0 / largest]] if largest > 0.0 else None
+        else:
+            (a, b), (_, c) = G
+            half_trace = 0.5 * (a + c)
+            largest = half_trace + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+            det = a * c - b * b
+            smallest = det / largest if largest > 0.0 else 0.0
+            inverse = [[c / det, -b / det], [-b / det, a / det]] if det > 0.0 else None
+        if not math.isfinite(largest):
+            raise ServoError("H contains NaN or infinite values")
+        self.top = math.sqrt(max(largest, 0.0))
+        if inverse is not None and math.sqrt(max(smallest, 0.0)) > 1e3 * tolerance * self.top:
+            self.gram_inverse = np.array(inverse)
+            self.rank = len(G)
+
+    def _svd(self, Hs, tolerance):
+        try:
+            U, singular, Vt = np.linalg.svd(Hs, full_matrices=True)
+        except np.linalg.LinAlgError:
+            singular = None
+        if singular is None or not math.isfinite(singular[0]):
+            raise ServoError("H contains NaN or infinite values")
+        self.top = float(singular[0])
+        self.rank = int(np.count_nonzero(singular > tolerance * singular[0])) if self.top > 0.0 else 0
+        self.U, self.singular, self.Vt = U, singular, Vt
+
+    def combine(self, rate):
+        if self.gram_inverse is not None:
+            return rate, self.H
+        C = self.U[:, :self.rank].T                        # eq. 6
+        return C @ rate, C @ self.H
+
+    def solve(self, task_rate):
+        if self.gram_inverse is not None:
+            return self.Hs.T @ (self.gram_inverse @ task_rate)
+        m = self.rank
+        return self.Vt[:m].T @ (task_rate / self.singular[:m])
+
+    def kernel(self):
+        if self._kernel is None:
+            if self.gram_inverse is not None:
+                n = self.Hs.shape[1]
+                self._kernel = np.eye(n) - self.Hs.T @ (self.gram_inverse @ self.Hs)
+            else:
+                self._kernel = self.Vt[self.rank:].T
+        return self._kernel
+
+    @property
+    def kernel_size(self):
+        return self.Hs.shape[1] - self.rank
 
 
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,
@@ -131,42 +210,39 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     n = q.size
     gain = settings.gain
 
-    try:
-        U, singular, Vt = np.linalg.svd(H if scale is None else H * scale, full_matrices=True)
-    except np.linalg.LinAlgError:
-        singular = None
-    if singular is None or not math.isfinite(singular[0]):
-        raise ServoError("H contains NaN or infinite values")
-    if singular[0] < 1e-12:
+    space = _TaskSpace(H, H if scale is None else H * scale, settings.rank_tolerance)
+    if space.top < 1e-12:
         raise ServoError("the task does not depend on the chain's joints (H is zero): nothing the chain does changes what the eye sees")
-    m = int(np.count_nonzero(singular > settings.rank_tolerance * singular[0]))
-    C = U[:, :m].T                                         # eq. 6
+    m = space.rank
     rate = -gain * error
     if feature_velocity is not None:
         rate -= (1.0 - gain * dt) * feature_velocity
-    task_rate = C @ rate                                   # wanted d e1 / dt
-    primary = Vt[:m].T @ (task_rate / singular[:m])        # (J1 D)^+ d e1/dt, scaled coordinates
-    kernel = Vt[m:].T                                      # orthonormal basis of Ker, scaled coordinates
+    task_rate, J1 = space.combine(rate)                    # wanted d e1 / dt, and J1 = C H
+    primary = space.solve(task_rate)                       # (J1 D)^+ d e1/dt, scaled coordinates
     if scale is not None:
         primary *= scale
-        kernel = scale[:, None] * kernel
+
+    def scaled_kernel():
+        kernel = space.kernel()
+        return kernel if scale is None else scale[:, None] * kernel
 
     wanted = None                                          # the caller's secondary task, in Ker J1
     if secondary_velocity is not None:
         z = np.asarray(secondary_velocity, dtype=float)
-        if z.shape != (n,) or not np.isfinite(z).all():
+        if z.shape != (n,) or not math.isfinite(float(z.sum())):
             raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
         if m < n:                                          # weighted projector D K K^T D^-1 on Ker J1
             unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
-            wanted = kernel @ (Vt[m:] @ unscaled)
+            wanted = scaled_kernel() @ (space.kernel().T @ unscaled)
 
     secondary = None
     critical = None
     moving = primary if wanted is None else primary + wanted
     if settings.method == "REDUNDANCY":
-        secondary, critical = redundancy_velocity(q, moving, kernel, limits, settings.rho, settings.rho1, dt)
+        secondary, critical = redundancy_velocity(q, moving, scaled_kernel if m < n else None, limits,
+                                                  settings.rho, settings.rho1, dt)
     elif settings.method == "GRADIENT" and m < n:
-        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (Vt[m:].T, scale))
+        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (space.kernel, scale))
     if wanted is not None:
         secondary = wanted if secondary is None else wanted + secondary
     velocity = primary if secondary is None else primary + secondary
@@ -176,7 +252,6 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     if step_is_within_limits(q, velocity, limits, dt):
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool))
     lower, upper = velocity_bounds(q, limits, dt)
-    J1 = C @ H
     velocity, s, saturated = saturate_in_null_space(
         J1, task_rate, np.zeros(n) if secondary is None else secondary,
         np.ones(n) if scale is None else scale, lower, upper)

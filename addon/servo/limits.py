@@ -123,7 +123,10 @@ def gradient_velocity(q, limits, rho, alpha, gain, kernel):
     """
     basis, scale = kernel
     _, gradient = joint_limit_cost(q, limits, rho, alpha)
-    if basis.shape[1] == 0 or not gradient.any():
+    if not gradient.any():
+        return None
+    basis = basis() if callable(basis) else basis
+    if basis.shape[1] == 0:
         return None
     if scale is None:
         return -gain * (basis @ (basis.T @ gradient))
@@ -164,7 +167,8 @@ def redundancy_velocity(q, primary, kernel_basis, limits, rho, rho1, dt, max_rou
     """Null-space velocity of eq. 9-12 (or None when no axis is critical) and the critical-axes mask.
 
     ``primary`` is the main-task velocity (-lambda J1^+ e1); ``kernel_basis`` E (n x n_a)
-    spans Ker J1. The returned velocity E b satisfies, for each critical axis k,
+    spans Ker J1 (E E^T its projector; or a function giving E, called only when an axis
+    is critical; None for an empty kernel). The returned velocity E b satisfies, for each critical axis k,
     (E b)_k = -gamma_k primary_k in the least-squares sense (a* = F^+ s). An axis is
     critical when, at the predicted q + q' dt, it is past its activation threshold and
     moving toward its limit; gamma_k is taken at that predicted position.
@@ -176,7 +180,11 @@ def redundancy_velocity(q, primary, kernel_basis, limits, rho, rho1, dt, max_rou
     room_down = np.minimum(low_start - q, 0.0)
     step = primary * dt
     critical = (step > room_up) | (step < room_down)
-    if kernel_basis.shape[1] == 0 or not critical.any():
+    if kernel_basis is None or not critical.any():
+        return None, critical
+    if callable(kernel_basis):
+        kernel_basis = kernel_basis()
+    if kernel_basis.shape[1] == 0:
         return None, critical
     low_stop, high_stop = limits.thresholds(rho1)
     rows, targets = [], []
