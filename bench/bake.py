@@ -41,6 +41,8 @@ import bpy  # noqa: E402
 
 FRAMES = (1, 250)
 RUNS = 3
+#: Per rig: why our bake changed frame every frame (None: it did not).
+FRAME_REASONS = {}
 #: The ball's keys: still 1-40, to BALL_END by 120 (as the demo), then to BALL_LAST by 250.
 BALL_LAST = (-0.5, -1.6, 1.45)
 
@@ -293,6 +295,7 @@ def time_ours(rig=SAMPLE):
         from eye_servo.addon.rig.bake import Bake    # the add-on's own modules, as the operator uses them
         probe = Bake(built.scene, built.armature, FRAMES[0], FRAMES[1], bpy.context.evaluated_depsgraph_get)
         blocker = probe.blocker
+        FRAME_REASONS[rig.name] = probe.frame_reason if blocker is None and probe.trajectory is None else None
         probe.cancel()
         started = time.perf_counter()
         result = ours_bake()
@@ -480,24 +483,42 @@ class Result:
 
     @staticmethod
     def _floor(rig):
-        """Seconds per frame that any servoed bake pays before its own work: one frame change
-        (the targets move) and one step of the core's law on this chain's H (n x 2, a point)."""
+        """Seconds per frame that any servoed bake pays before reading or keying anything: the
+        chain's own kinematics (pose, camera and J for a new q) and one step of the core's law
+        on this chain's H (n x 2, a point), each timed alone; and, for reference, one frame
+        change (which the bake skips when the targets move by their own F-Curves)."""
         import numpy as np
         with captured_stdout():
             built = build_scene(servo=True, rig=rig)
             frames = range(FRAMES[0], FRAMES[1] + 1)
             frame_set = min(frame_set_alone(built, frames) for _ in range(RUNS))
+            built.scene.frame_set(FRAMES[0])
             from eye_servo.addon.rig.session import RigSession
             from eye_servo.addon.servo import servo_step
             session = RigSession(built.armature, built.scene)
+            state = session.read_state()
+            session.step(state, bpy.context.evaluated_depsgraph_get(), 0.0, use_model=True)    # builds the model
         n = session.chain.size
+        states = []
+        for k in range(len(frames)):
+            moved = state.copy()
+            moved.q = state.q + 1e-4 * k
+            states.append(moved)
         H = np.random.default_rng(0).normal(size=(2, n)) * 0.1
         error, q = np.full(2, 0.01), np.zeros(n)
-        started = time.perf_counter()
-        for _ in frames:
-            servo_step(H, error, q, 1 / 24, session.limits, session.law, session.chain.weights)
-        step = (time.perf_counter() - started) / len(frames)
-        return frame_set + step, frame_set, step
+        kinematics = step = float("inf")
+        for _ in range(RUNS):
+            session.model._last = None                    # a new pose each time: no cached kinematics
+            started = time.perf_counter()
+            for moved in states:
+                session.model.jacobian(moved)
+            kinematics = min(kinematics, (time.perf_counter() - started) / len(frames))
+            started = time.perf_counter()
+            for _ in frames:
+                servo_step(H, error, q, 1 / 24, session.limits, session.law, session.chain.weights)
+            step = min(step, (time.perf_counter() - started) / len(frames))
+        return kinematics + step, kinematics, step, frame_set
+
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
         rig = "" if self.rig is SAMPLE else f" rig={self.rig.name}"
@@ -509,7 +530,10 @@ class Result:
         blocker = self.blocker
         return [
             f"# ours: own kinematics (model path) = {blocker is None}"
-            + ("" if blocker is None else f" (depsgraph: {blocker})"),
+            + ("" if blocker is None else f" (depsgraph: {blocker})")
+            + ("" if blocker else "; frame changes: " + (f"every frame ({FRAME_REASONS[self.rig.name]})"
+                                                         if FRAME_REASONS.get(self.rig.name) else
+                                                         "none (the targets move by their own F-Curves)")),
             f"# ours: operator report: {self.report.strip() if self.report else '(none printed)'}",
             "# ours runs (s): " + ", ".join(f"{t:.3f}" for t in self.ours_times)
             + f"; {1000 * self.ours / frames:.2f} ms/frame; {self.ours_curves} F-Curves on the armature",
@@ -517,8 +541,9 @@ class Result:
             "# native runs (s): " + ", ".join(f"{t:.3f}" for t in self.native_times)
             + f"; {1000 * self.native / frames:.2f} ms/frame; {self.native_curves} F-Curves on the armature",
             f"# native: {self.rig.track_text()}; nla.bake visual keying, those bones selected, all channel types",
-            f"# floor: one frame change ({1e6 * self.floor[1]:.1f} us) + one step of the law ({1e6 * self.floor[2]:.1f} us)"
-            f" a frame, before reading or keying anything: ratio {self.floor[0] * frames / self.native:.2f}",
+            f"# floor: the chain's own kinematics ({1e6 * self.floor[1]:.1f} us) + one step of the law ({1e6 * self.floor[2]:.1f} us)"
+            f" a frame, each timed alone, before reading or keying anything: ratio {self.floor[0] * frames / self.native:.2f}"
+            f" (a frame change, skipped here: {1e6 * self.floor[3]:.1f} us)",
         ]
 
 

@@ -64,6 +64,8 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
             return self._fail(context, exc)
         active_armature(context).eye_servo.status = ""
         how = "own kinematics" if bake.use_model else "depsgraph: " + bake.blocker
+        if bake.trajectory is not None:
+            how += ", targets from their F-Curves"
         where = ", as the 'Eye Servo Gaze' layer" if bake.layer else ""
         self.report({"INFO"}, f"Baked {len(bake.frames)} frames ({how}{where})")
         return {"FINISHED"}

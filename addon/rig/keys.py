@@ -22,6 +22,8 @@ not by version number:
   ``ActionChannelbagFCurves.new(data_path, index=, group_name=)`` makes the group.
 """
 
+import math
+
 import numpy as np
 
 import bpy
@@ -284,6 +286,22 @@ def _read_points(points):
     return arrays
 
 
+#: What ``keyframe_points.add`` gives every new key, whatever the user's preferences (Blender's
+#: ``ED_keyframes_add``): Bezier, auto-clamped handles, keyframe type 'KEYFRAME', easing 'AUTO'.
+#: Writing an enum through ``foreach_set`` costs about 9 us per 250 keys, so a new curve skips
+#: the attributes that already have their value, and its handles (``fcurve.update()`` sets
+#: automatic handles).
+_ADDED_DEFAULTS = {"interpolation": "BEZIER", "type": "KEYFRAME", "easing": "AUTO",
+                   "handle_left_type": "AUTO_CLAMPED", "handle_right_type": "AUTO_CLAMPED"}
+
+
+def _is_added_default(name, values):
+    if name in ("handle_left", "handle_right"):
+        return True
+    default = _ADDED_DEFAULTS.get(name)
+    return default is not None and bool(np.all(values == _enum_value(name, default)))
+
+
 def _write_points(fcurve, arrays, count, kept_rows=None, kept_handles=None):
     """Make ``fcurve``'s keys exactly ``arrays`` (``count`` keys, sorted by frame).
 
@@ -295,7 +313,10 @@ def _write_points(fcurve, arrays, count, kept_rows=None, kept_handles=None):
     points.clear()
     if count:
         points.add(count)
+        fresh = kept_rows is None or not len(kept_rows)
         for name, _, _ in KEY_ATTRIBUTES:
+            if fresh and _is_added_default(name, arrays[name]):
+                continue
             points.foreach_set(name, arrays[name])
     fcurve.update()
     if count and kept_rows is not None and len(kept_rows):
@@ -376,12 +397,15 @@ def _as_keys(frames, values):
     values = np.asarray(values, dtype=np.float64).ravel()
     if frames.shape != values.shape:
         raise RigError(f"{len(frames)} frames but {len(values)} values: one value per frame")
-    if not (np.all(np.isfinite(frames)) and np.all(np.isfinite(values))):
+    if not math.isfinite(float(frames.sum()) + float(values.sum())):
         raise RigError("frames and values must be finite numbers (no NaN or infinity)")
-    order = np.argsort(frames, kind="stable")
-    frames, values = frames[order], values[order]
-    if len(frames) > 1 and np.min(np.diff(frames)) <= FRAME_TOLERANCE:
-        raise RigError("two keys at the same frame: give each frame once")
+    if len(frames) > 1:
+        steps = np.diff(frames)
+        if float(steps.min()) <= FRAME_TOLERANCE:        # unsorted, or two keys at one frame
+            order = np.argsort(frames, kind="stable")
+            frames, values = frames[order], values[order]
+            if float(np.diff(frames).min()) <= FRAME_TOLERANCE:
+                raise RigError("two keys at the same frame: give each frame once")
     return frames, values
 
 

@@ -228,34 +228,36 @@ class ChainModel:
         of every DoF, a revolute joint about its Euler axis or the root's translation."""
         matrices, frames, eulers = self._forward(state)
         x, y, z, origin = self._camera(matrices)
+        to_camera = Matrix((x, y, z))                     # rows: the camera axes, world -> camera
         world = self._world
         linear_world = world.to_3x3()
         columns = []
-        bone_axes = {}
+        bone_axes, levers = {}, {}
         for bone, stage, location_axis in self._plan:
             if stage >= 0:
                 axes = bone_axes.get(bone)
                 if axes is None:
                     axes = bone_axes[bone] = self._euler_axes(linear_world @ frames[bone].to_3x3(), eulers[bone],
                                                               self.chain.orders[bone])
+                    levers[bone] = origin - world @ matrices[bone].translation
                 axis = axes[stage]
-                lever = origin - world @ matrices[bone].translation
-                linear = axis.cross(lever)
-                columns.append((x.dot(linear), y.dot(linear), z.dot(linear), x.dot(axis), y.dot(axis), z.dot(axis)))
+                columns.append((*(to_camera @ axis.cross(levers[bone])), *(to_camera @ axis)))
             else:   # a unit of location moves the root's head along P's (scaled) axis
                 axis = (linear_world @ frames[0].to_3x3()).col[location_axis]
-                columns.append((x.dot(axis), y.dot(axis), z.dot(axis), 0.0, 0.0, 0.0))
+                columns.append((*(to_camera @ axis), 0.0, 0.0, 0.0))
         J = np.array(columns).T
-        return J, np.array((x, y, z)).T, np.array(origin), None
+        return J, np.array(to_camera).T, np.array(origin), None
 
     @staticmethod
     def _euler_axes(frame, euler, order):
         """World unit axes of the Euler angles of stages first, second, third (R = R3 R2 R1):
         the third's is its own axis, the second's turned by R3, the first's by R3 R2."""
         first, second, third = order
-        angles = dict(zip("XYZ", euler))
-        outer = Matrix.Rotation(angles[third], 3, third)
-        middle = outer @ Matrix.Rotation(angles[second], 3, second)
-        unit = {"X": Vector((1.0, 0.0, 0.0)), "Y": Vector((0.0, 1.0, 0.0)), "Z": Vector((0.0, 0.0, 1.0))}
-        return ((frame @ (middle @ unit[first])).normalized(), (frame @ (outer @ unit[second])).normalized(),
-                (frame @ unit[third]).normalized())
+        outer = Matrix.Rotation(euler[_LETTER[third]], 3, third)
+        middle = outer @ Matrix.Rotation(euler[_LETTER[second]], 3, second)
+        return ((frame @ (middle @ _UNIT[first])).normalized(), (frame @ (outer @ _UNIT[second])).normalized(),
+                (frame @ _UNIT[third]).normalized())
+
+
+_LETTER = {"X": 0, "Y": 1, "Z": 2}
+_UNIT = {"X": Vector((1.0, 0.0, 0.0)), "Y": Vector((0.0, 1.0, 0.0)), "Z": Vector((0.0, 0.0, 1.0))}

@@ -17,7 +17,8 @@ from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, servo_
 from ..servo.approach import approach_step, viewing_distance
 from .chain import build_chain
 from .errors import RigError
-from .kinematics import ChainModel, camera_frame, chain_jacobian
+from .keys import fcurves_of
+from .kinematics import ChainModel, chain_jacobian
 from .pose import ChainState
 from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
 from .trajectory import TRANSFORM_PATHS, unsupported
@@ -80,7 +81,6 @@ def _depends_on(obj, armature, chain_bones, seen=None):
 
 def _animated_paths(armature):
     """Data paths the armature's animation drives: its action, its enabled NLA strips, its drivers."""
-    from .keys import fcurves_of
     from .layer import track_channels
     paths = {fcurve.data_path for fcurve in fcurves_of(armature) or ()}
     anim_data = armature.animation_data
@@ -144,10 +144,6 @@ class RigSession:
             if any(not c.mute for c in armature.pose.bones[name].constraints):
                 return f"bone '{name}', a parent of the chain, has constraints"
         camera = chain.camera
-        if any(not c.mute for c in camera.constraints) or camera.animation_data is not None and (
-                len(camera.animation_data.drivers) or camera.animation_data.action is not None
-                or len(camera.animation_data.nla_tracks)):
-            return f"the eye camera '{camera.name}' is animated"
         data_anim = camera.data.animation_data
         if data_anim is not None and (data_anim.action is not None or len(data_anim.drivers)):
             return f"the eye camera's lens '{camera.data.name}' is animated"
@@ -164,6 +160,11 @@ class RigSession:
                 return f"target '{target.object.name}' moves with the chain"
         if _depends_on(self.chain.camera.parent, self.armature, set()):
             return "the eye camera's parent depends on the chain"
+        camera = self.chain.camera
+        if any(not c.mute for c in camera.constraints) or camera.animation_data is not None and (
+                len(camera.animation_data.drivers)
+                or any(f.data_path in TRANSFORM_PATHS for f in fcurves_of(camera) or ())):
+            return f"the eye camera '{camera.name}' moves on its bone"     # the model keeps its offset fixed
         animated = _animated_paths(self.armature)
         moves_root = any(d.kind == "LOCATION" for d in self.chain.dofs)
         for index, name in enumerate(self.chain.bones):

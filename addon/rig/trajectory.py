@@ -12,6 +12,10 @@ changes frame, the exact path); ``Trajectory.build`` also checks its result agai
 depsgraph at the current frame and refuses if they differ.
 """
 
+import math
+import os
+import sys
+
 import bpy
 import numpy as np
 from mathutils import Euler, Matrix, Quaternion
@@ -27,8 +31,14 @@ TRANSFORM_PATHS = ("location", "rotation_euler", "rotation_quaternion", "rotatio
 CHECK_TOLERANCE = 1e-4
 
 
-#: This add-on's root package (installed: ``bl_ext.<repo>.eye_servo``): its own handlers are known.
-OWN_PACKAGE = __name__.rsplit(".addon.", 1)[0]
+#: The add-on's ``addon`` folder: handlers defined in its files are its own (whatever the package is called).
+OWN_FOLDER = os.path.dirname(os.path.dirname(os.path.realpath(__file__)))
+
+
+def _is_own(handler):
+    module = sys.modules.get(getattr(handler, "__module__", None) or "")
+    path = getattr(module, "__file__", None)
+    return bool(path) and os.path.realpath(path).startswith(OWN_FOLDER + os.sep)
 
 
 def foreign_frame_handlers():
@@ -36,8 +46,7 @@ def foreign_frame_handlers():
     handlers = bpy.app.handlers
     lists = (handlers.frame_change_pre, handlers.frame_change_post,
              handlers.depsgraph_update_pre, handlers.depsgraph_update_post)
-    return [getattr(h, "__name__", repr(h)) for items in lists for h in items
-            if not str(getattr(h, "__module__", "")).startswith(OWN_PACKAGE)]
+    return [getattr(h, "__name__", repr(h)) for items in lists for h in items if not _is_own(h)]
 
 
 def _animation_reason(obj):
@@ -88,44 +97,58 @@ def unsupported(obj):
 
 
 def _channel(obj, curves, path, width, frames):
-    """(frames, width) values of one transform channel: its F-Curves where it has some, else its value."""
+    """(values (frames, width), animated) of one transform channel: its F-Curves where it has some, else its value."""
     value = np.array(getattr(obj, path), dtype=float).reshape(width)
     values = np.tile(value, (len(frames), 1))
+    animated = False
     for index in range(width):
         fcurve = curves.get((path, index))
         if fcurve is not None and not fcurve.mute and not (fcurve.group is not None and fcurve.group.mute):
             values[:, index] = [fcurve.evaluate(f) for f in frames]
-    return values
+            animated = True
+    return values, animated
 
 
-def _rotation_matrices(mode, euler, quaternion, axis_angle):
+def _rotation_matrix(mode, euler, quaternion, axis_angle):
+    """Blender's rotation matrix of an object's rotation channels in ``mode`` (quaternions normalized)."""
     if mode == "QUATERNION":
-        return [Quaternion(q).normalized().to_matrix() for q in quaternion]
+        return Quaternion(quaternion).normalized().to_matrix()
     if mode == "AXIS_ANGLE":
-        out = []
-        for angle, *axis in axis_angle:
-            axis = np.asarray(axis)
-            length = float(np.linalg.norm(axis))
-            out.append(Matrix.Rotation(angle, 3, axis / length) if length > 0.0 else Matrix.Identity(3))
-        return out
-    return [Euler(e, mode).to_matrix() for e in euler]
+        angle, *axis = axis_angle
+        length = math.sqrt(sum(a * a for a in axis))
+        return Matrix.Rotation(angle, 3, [a / length for a in axis]) if length > 0.0 else Matrix.Identity(3)
+    return Euler(euler, mode).to_matrix()
 
 
 def basis_matrices(obj, frames):
-    """(frames, 4, 4) basis matrices T R S of ``obj`` (delta transforms included) from its F-Curves."""
+    """(frames, 4, 4) basis matrices T R S of ``obj`` (delta transforms included) from its F-Curves,
+    as Blender composes them: R = R_delta R, S = scale * delta_scale, T = location + delta_location."""
     curves = {(f.data_path, f.array_index): f for f in fcurves_of(obj) or () if f.data_path in TRANSFORM_PATHS}
-    get = lambda path, width: _channel(obj, curves, path, width, frames)     # noqa: E731
+    channels = {path: _channel(obj, curves, path, width, frames) for path, width in (
+        ("location", 3), ("rotation_euler", 3), ("rotation_quaternion", 4), ("rotation_axis_angle", 4), ("scale", 3),
+        ("delta_location", 3), ("delta_rotation_euler", 3), ("delta_rotation_quaternion", 4), ("delta_scale", 3))}
     mode = obj.rotation_mode
-    rotation = _rotation_matrices(mode, get("rotation_euler", 3), get("rotation_quaternion", 4),
-                                  get("rotation_axis_angle", 4))
-    delta = _rotation_matrices("QUATERNION" if mode in ("QUATERNION", "AXIS_ANGLE") else mode,
-                               get("delta_rotation_euler", 3), get("delta_rotation_quaternion", 4), None)
-    if mode == "AXIS_ANGLE":     # Blender keeps no delta axis-angle: the delta quaternion stands for it
-        delta = [Matrix.Identity(3)] * len(frames)
-    scale = get("scale", 3) * get("delta_scale", 3)
-    bases = np.zeros((len(frames), 4, 4))
-    bases[:, :3, :3] = np.array([np.array(d @ r) for d, r in zip(delta, rotation)]) * scale[:, None, :]
-    bases[:, :3, 3] = get("location", 3) + get("delta_location", 3)
+    delta_mode = "QUATERNION" if mode == "QUATERNION" else mode
+    rotation_paths = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle",
+                      "delta_rotation_euler", "delta_rotation_quaternion")
+    turning = any(channels[path][1] for path in rotation_paths)
+    values = {path: channels[path][0] for path in rotation_paths}
+
+    def rotation(row):
+        main = _rotation_matrix(mode, values["rotation_euler"][row], values["rotation_quaternion"][row],
+                                values["rotation_axis_angle"][row])
+        if mode == "AXIS_ANGLE":          # an axis-angle object has no delta rotation Blender applies
+            return np.array(main)
+        delta = _rotation_matrix(delta_mode, values["delta_rotation_euler"][row],
+                                 values["delta_rotation_quaternion"][row], None)
+        return np.array(delta @ main)
+
+    count = len(frames)
+    rotations = np.array([rotation(row) for row in range(count)]) if turning else np.tile(rotation(0), (count, 1, 1))
+    scale = channels["scale"][0] * channels["delta_scale"][0]
+    bases = np.zeros((count, 4, 4))
+    bases[:, :3, :3] = rotations * scale[:, None, :]
+    bases[:, :3, 3] = channels["location"][0] + channels["delta_location"][0]
     bases[:, 3, 3] = 1.0
     return bases
 

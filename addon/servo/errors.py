@@ -5,6 +5,8 @@ NaN input, mismatched sizes, inverted limits ...) raises :class:`ServoError` wit
 sentence a user can read; the core never returns NaN.
 """
 
+import math
+
 import numpy as np
 
 
@@ -21,6 +23,13 @@ def finite_array(value, name, shape=None):
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ServoError(f"{name} must be numbers, got {value!r}") from exc
+    if shape is not None and len(shape) == 1 and shape[0] is not None:
+        # vectors (points, image points), every frame: one shape test and one sum
+        if array.shape != shape:
+            raise ServoError(f"{name} must have shape {shape[0]}, got {array.shape}")
+        if not math.isfinite(float(array.sum())):
+            raise ServoError(f"{name} contains NaN or infinite values")
+        return array
     if shape is not None:
         if array.ndim != len(shape) or any(
             want is not None and have != want for have, want in zip(array.shape, shape)

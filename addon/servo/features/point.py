@@ -23,11 +23,11 @@ def point_interaction(x, y, depth):
 
 def point_feature(point):
     """Feature of one 3D point given in the camera frame."""
-    X, Y, Z = finite_array(point, "point", (3,))
+    X, Y, Z = finite_array(point, "point", (3,)).tolist()
     if Z <= MIN_DEPTH:
         raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
     x, y = X / Z, Y / Z
-    return Feature(np.array([x, y]), point_interaction(x, y, Z))
+    return Feature(np.array((x, y)), point_interaction(x, y, Z))
 
 
 def points_feature(points):

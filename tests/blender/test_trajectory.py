@@ -1,0 +1,182 @@
+"""Targets' world matrices from their own F-Curves (rig/trajectory.py) against Blender's depsgraph,
+and the bake that uses them instead of changing frame: same keys as the bake that changes frame,
+and the exact path whenever the targets' motion needs the depsgraph."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from addon.rig.bake import Bake
+from addon.rig.keys import find_fcurve, read_keys
+from addon.rig.trajectory import Trajectory, foreign_frame_handlers, unsupported
+from rigs import add_ball, rig_with_ball
+
+FRAMES = list(range(1, 41))
+
+
+def _key(obj, path, frame, value):
+    setattr(obj, path, value)
+    obj.keyframe_insert(path, frame=frame)
+
+
+def moving_objects(scene):
+    """Objects that move by their own F-Curves in every way the trajectory must reproduce."""
+    made = []
+    parent = bpy.data.objects.new("StaticParent", None)
+    scene.collection.objects.link(parent)
+    parent.location, parent.rotation_euler, parent.scale = (0.5, -0.2, 0.3), (0.2, 0.1, 0.7), (1.0, 2.0, 1.5)
+    for mode in ("XYZ", "ZXY", "QUATERNION", "AXIS_ANGLE"):
+        obj = add_ball(scene, (0, 0, 0), name=f"Moving{mode}")
+        obj.rotation_mode = mode
+        _key(obj, "location", 1, (0.1, -1.0, 1.5))
+        _key(obj, "location", 40, (-0.4, -2.0, 1.9))
+        if mode == "QUATERNION":
+            _key(obj, "rotation_quaternion", 1, (1.0, 0.0, 0.0, 0.0))
+            _key(obj, "rotation_quaternion", 40, (0.7, 0.3, -0.2, 0.5))      # not normalized: Blender normalizes
+        elif mode == "AXIS_ANGLE":
+            _key(obj, "rotation_axis_angle", 1, (0.3, 0.0, 0.0, 1.0))
+            _key(obj, "rotation_axis_angle", 40, (1.2, 1.0, 0.5, 0.2))
+        else:
+            _key(obj, "rotation_euler", 1, (0.0, 0.3, 0.1))
+            _key(obj, "rotation_euler", 40, (1.0, -0.5, 2.0))
+        _key(obj, "scale", 1, (1.0, 1.0, 1.0))
+        _key(obj, "scale", 30, (0.5, 2.0, 1.2))
+        obj.delta_location = (0.05, 0.0, -0.1)
+        obj.delta_scale = (1.0, 1.1, 0.9)
+        obj.delta_rotation_quaternion = (0.9, 0.1, 0.0, 0.2)      # used by quaternion objects only
+        obj.delta_rotation_euler = (0.1, 0.0, -0.2)               # used by Euler objects only
+        made.append(obj)
+    child = made[1]
+    child.parent = parent
+    child.matrix_parent_inverse = parent.matrix_world.inverted()
+    find_fcurve(made[0], "location", 2).modifiers.new("NOISE").strength = 0.3
+    find_fcurve(made[2], "location", 0).keyframe_points[0].interpolation = "BOUNCE"
+    return made
+
+
+def test_the_trajectory_is_the_depsgraph_s_motion(empty_scene):
+    scene = empty_scene
+    objects = moving_objects(scene)
+    scene.frame_set(1)
+    trajectory, reason = Trajectory.build(objects, FRAMES, bpy.context.evaluated_depsgraph_get())
+    assert reason is None and trajectory is not None
+    worst = 0.0
+    for frame in FRAMES:
+        scene.frame_set(frame)
+        for obj in objects:
+            evaluated = np.array(obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).matrix_world)
+            worst = max(worst, float(np.abs(trajectory.world(obj, frame) - evaluated).max()))
+    assert worst < 2e-5, worst          # Blender evaluates in single precision
+
+
+def test_motion_that_needs_the_depsgraph_is_refused(empty_scene):
+    scene = empty_scene
+    ball = add_ball(scene, (0, -1, 1.5))
+    assert unsupported(ball) is None
+    mover = bpy.data.objects.new("Mover", None)
+    scene.collection.objects.link(mover)
+    _key(mover, "location", 1, (0, 0, 0))
+    _key(mover, "location", 20, (1, 0, 0))
+    ball.parent = mover
+    assert "parent" in unsupported(ball)
+    ball.parent = None
+    constraint = ball.constraints.new("COPY_LOCATION")
+    constraint.target = mover
+    assert "constraints" in unsupported(ball)
+    constraint.mute = True
+    assert unsupported(ball) is None
+    driver = ball.driver_add("location", 0).driver
+    driver.expression = "frame / 10"
+    assert "drivers" in unsupported(ball)
+    ball.driver_remove("location", 0)
+    _key(ball, "location", 1, (0, -1, 1.5))
+    track = ball.animation_data.nla_tracks.new()
+    track.strips.new("base", 1, ball.animation_data.action)
+    assert "NLA" in unsupported(ball)
+
+
+def _bake_values(scene, armature, frames):
+    bake = Bake(scene, armature, frames[0], frames[-1], bpy.context.evaluated_depsgraph_get)
+    while not bake.done:
+        bake.advance()
+    bake.finish()
+    values = read_keys(armature, 'pose.bones["neck"].rotation_quaternion', 1)[1]
+    errors = read_keys(armature, '["eye_servo_error"]', 0)[1]
+    return bake, np.array(values), np.array(errors)
+
+
+def _moving_ball_rig(scene):
+    armature, camera, ball = rig_with_ball(scene)
+    _key(ball, "location", 1, (0.35, -1.5, 1.9))
+    _key(ball, "location", 60, (-0.3, -1.4, 1.5))
+    _key(ball, "rotation_euler", 1, (0.0, 0.0, 0.0))
+    _key(ball, "rotation_euler", 60, (0.0, 0.0, math.pi))
+    scene.frame_set(1)
+    return armature, ball
+
+
+def _idle_handler(scene, depsgraph=None):
+    pass
+
+
+def test_the_bake_without_frame_changes_keys_what_the_bake_with_them_keys(empty_scene):
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    frames = list(range(1, 61))
+    fast, fast_values, fast_errors = _bake_values(scene, armature, frames)
+    assert fast.use_model and fast.trajectory is not None and fast.frame_reason is None
+    bpy.ops.eye_servo.clear(frame_start=1, frame_end=60)
+    scene.frame_set(1)
+    bpy.app.handlers.frame_change_post.append(_idle_handler)      # someone else's handler: frames must change
+    try:
+        assert "_idle_handler" in foreign_frame_handlers()
+        slow, slow_values, slow_errors = _bake_values(scene, armature, frames)
+    finally:
+        bpy.app.handlers.frame_change_post.remove(_idle_handler)
+    assert slow.use_model and slow.trajectory is None and "_idle_handler" in slow.frame_reason
+    assert len(fast_values) == len(slow_values) == 60
+    np.testing.assert_allclose(fast_values, slow_values, atol=1e-5)
+    np.testing.assert_allclose(fast_errors, slow_errors, atol=1e-5)
+    assert fast_errors[0] > 0.05 and fast_errors[-1] < 0.01     # it did servo
+
+
+@pytest.mark.parametrize("case", ["target constraint", "animated armature", "animated camera"])
+def test_the_bake_changes_frame_when_the_motion_needs_it_and_still_servoes(empty_scene, case):
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    if case == "target constraint":
+        anchor = bpy.data.objects.new("Anchor", None)
+        scene.collection.objects.link(anchor)
+        _key(anchor, "location", 1, (0.0, 0.0, 0.0))
+        _key(anchor, "location", 60, (0.0, 0.0, 0.3))
+        constraint = ball.constraints.new("CHILD_OF")
+        constraint.target = anchor
+        expected = "constraints"
+    elif case == "animated armature":
+        _key(armature, "location", 1, tuple(armature.location))
+        _key(armature, "location", 60, tuple(armature.location + armature.location.__class__((0.1, 0.0, 0.0))))
+        expected = "armature"
+    else:
+        camera = armature.eye_servo.camera
+        _key(camera.data, "lens", 1, 35.0)
+        _key(camera.data, "lens", 60, 35.0)
+        expected = "lens"
+    scene.frame_set(1)
+    bake, values, errors = _bake_values(scene, armature, list(range(1, 61)))
+    assert bake.trajectory is None and expected in bake.frame_reason, bake.frame_reason
+    assert errors[0] > 0.05 and errors[-1] < 0.01
+
+
+def test_an_eye_camera_keyed_on_its_bone_takes_the_depsgraph_path(empty_scene):
+    # the own kinematics keep the camera's offset from the eye bone fixed: a keyed camera must not use them
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    camera = armature.eye_servo.camera
+    _key(camera, "location", 1, (0.0, 0.0, 0.0))
+    _key(camera, "location", 60, (0.0, 0.02, 0.0))
+    scene.frame_set(1)
+    bake, values, errors = _bake_values(scene, armature, list(range(1, 61)))
+    assert not bake.use_model and "camera" in bake.blocker, bake.blocker
+    assert errors[0] > 0.05 and errors[-1] < 0.01
