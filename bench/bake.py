@@ -19,7 +19,10 @@
 
 Each side runs on its own fresh scene (factory settings, rebuilt), best of 3 runs. Extra
 lines start with ``#``: Blender's version, whether our bake used its own kinematics (the
-model path) or the depsgraph, the operator's report. Target (the issue): ratio <= 0.35.
+model path) or the depsgraph and whether it changed frame every frame (it does not when the
+targets move by their own F-Curves, ``addon/rig/trajectory.py``), the operator's report, and
+a ``# floor`` line: the chain's own kinematics and one step of the law, each timed alone, the
+two things every servoed frame computes. Target (the issue): ratio <= 0.35.
 With ``--profile`` it also prints (as ``#`` lines) the time per frame of the add-on's main
 functions (wrapped in place) and a cProfile of one of our bakes on the sample rig
 (``--profile=rigify``: on the metarig; both options may be given).

@@ -14,9 +14,12 @@
   disabled and the add-on unregistered before exit.
 
 Fresh scene per run, best of 3. Extra lines start with ``#``. Target (the issue):
-ratio <= 1.5. The ``# floor`` line times a handler that only writes the pose (no servo at all):
-writing pose bones through RNA makes Blender re-evaluate the armature (copy on evaluation
-included) at the next frame change, which the native rig (constraints only) never pays. With ``--profile`` it also prints (as ``#`` lines) where the handler spends
+ratio <= 1.5. The ``# floor`` lines time handlers that only move the pose (no servo at all),
+three ways: one ``foreach_set`` in ``frame_change_post`` (as the add-on's handler), the same in
+``frame_change_pre`` (one evaluation a frame instead of two), and drivers on the chain's channels
+reading a proxy object written in ``frame_change_pre`` (no copy of the armature for evaluation).
+Writing pose bones through RNA makes Blender copy and re-evaluate the armature at the next
+evaluation, which the native rig (constraints only) never pays. With ``--profile`` it also prints (as ``#`` lines) where the handler spends
 its time per frame and a cProfile of one run on the sample rig (``--profile=rigify``: on
 the metarig; both options may be given).
 
@@ -124,28 +127,73 @@ def profile_ours(limit=30, rig=SAMPLE):
                 print("# " + line)
 
 
-def time_pose_writer(rig=SAMPLE):
-    """The floor of any live servo: frame changes with a ``frame_change_post`` handler that does
-    nothing but write the pose (one ``foreach_set`` of the rotations, as ``ChainState.write``)."""
+#: The ways a handler can move the pose, each timed alone (no servo): where it runs and how it writes.
+WRITERS = (("frame_change_post", "rna"), ("frame_change_pre", "rna"), ("frame_change_pre", "drivers"))
+
+
+def _driven_by_proxy(built):
+    """Drivers on the chain's rotation channels reading a float array on a small proxy object:
+    writing the proxy re-evaluates the pose without copying the armature (``write`` returns the writer)."""
+    armature, scene = built.armature, built.scene
+    proxy = bpy.data.objects.new("EyeServoBenchProxy", None)
+    scene.collection.objects.link(proxy)
+    channels = []
+    for name, _ in built.rig.track:
+        bone = armature.pose.bones[name]
+        path = "rotation_quaternion" if bone.rotation_mode == "QUATERNION" else "rotation_euler"
+        channels += [(bone, path, i) for i in range(4 if path == "rotation_quaternion" else 3)]
+    values = [getattr(bone, path)[i] for bone, path, i in channels]
+    proxy["q"] = values
+    for k, (bone, path, i) in enumerate(channels):
+        driver = bone.driver_add(path, i).driver
+        driver.type, driver.expression = "SCRIPTED", "v"
+        variable = driver.variables.new()
+        variable.name, variable.type = "v", "SINGLE_PROP"
+        variable.targets[0].id, variable.targets[0].data_path = proxy, f'["q"][{k}]'
+    bpy.context.view_layer.update()
+
+    def write():
+        values[0] += 1e-7                                 # a new value every frame, as the servo writes
+        proxy["q"] = values
+        proxy.update_tag()
+    return write
+
+
+def time_pose_writer(rig=SAMPLE, where="frame_change_post", how="rna"):
+    """The floor of any live servo: frame changes with a handler that does nothing but move the pose.
+
+    ``how`` 'rna': one ``foreach_set`` of the rotations, as ``ChainState.write`` (every RNA write
+    makes Blender copy the armature for evaluation); 'drivers': the chain's channels driven from a
+    proxy object the handler writes. ``where``: frame_change_post (after the targets are evaluated,
+    as the add-on's handler) or frame_change_pre (before: one evaluation a frame, but the handler
+    would have to know where the targets will be)."""
     import numpy as np
     with bench.captured_stdout():
         built = live_scene(servo=False, rig=rig)
         for constraint in [c for b in built.armature.pose.bones for c in b.constraints if c.type == "DAMPED_TRACK"]:
             constraint.mute = True                       # no constraint work: only the write's own cost
-        pose = built.armature.pose.bones
-        buffer = np.empty(len(pose) * 4)
+        if how == "drivers":
+            write = _driven_by_proxy(built)
+        else:
+            pose = built.armature.pose.bones
+            attribute = "rotation_quaternion" if pose[0].rotation_mode == "QUATERNION" else "rotation_euler"
+            buffer = np.empty(len(pose) * (4 if attribute == "rotation_quaternion" else 3))
 
-        def write_pose(scene, depsgraph=None):
-            pose.foreach_get("rotation_quaternion", buffer)
-            buffer[0] += 1e-7                             # a new value every frame, as the servo writes
-            pose.foreach_set("rotation_quaternion", buffer)
-            built.armature.update_tag()
+            def write():
+                pose.foreach_get(attribute, buffer)
+                buffer[0] += 1e-7                         # a new value every frame, as the servo writes
+                pose.foreach_set(attribute, buffer)
+                built.armature.update_tag()
 
-        bpy.app.handlers.frame_change_post.append(write_pose)
+        def handler(scene, depsgraph=None):
+            write()
+
+        handlers = getattr(bpy.app.handlers, where)
+        handlers.append(handler)
         try:
             return min(play(built.scene) for _ in range(RUNS))
         finally:
-            bpy.app.handlers.frame_change_post.remove(write_pose)
+            handlers.remove(handler)
 
 
 class Result:
@@ -163,7 +211,8 @@ class Result:
             per_frame, lines, built = time_run(servo=False, rig=rig)
             self.native_times.append(per_frame)
         self.ours, self.native = min(self.ours_times), min(self.native_times)
-        self.floor = time_pose_writer(rig)
+        self.floors = [(where, how, time_pose_writer(rig, where, how)) for where, how in WRITERS]
+        self.floor = min(seconds for _, _, seconds in self.floors)
 
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
@@ -177,8 +226,10 @@ class Result:
             f"# ours: {self.check}",
             "# native runs (ms/frame): " + ", ".join(f"{1000 * t:.3f}" for t in self.native_times),
             f"# native: {self.rig.track_text()}, no servo (the add-on registered, its handler idle)",
-            f"# floor: a handler that only writes the pose, no servo: {1000 * self.floor:.3f} ms/frame, "
+            f"# floor: a handler that only moves the pose, no servo, the cheapest way: {1000 * self.floor:.3f} ms/frame, "
             f"ratio {self.floor / self.native:.2f} against native before any servo work",
+            "# floor, each way: " + "; ".join(
+                f"{how} in {where} {1000 * seconds:.3f} ms (ratio {seconds / self.native:.2f})" for where, how, seconds in self.floors),
         ]
 
 

@@ -122,8 +122,8 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
 class _TaskSpace:
     """H D (D the joint scale) split into its task space (eq. 6) and its kernel.
 
-    ``rank`` m, ``top`` the largest singular value; ``combine(rate)`` gives (C rate, C H)
-    with C = U_m^T; ``solve(task_rate)`` the minimum-norm y with (C H D) y = task_rate;
+    ``rank`` m, ``top`` the largest singular value; ``combine(rate)`` gives C rate and
+    ``task_jacobian()`` C H, with C = U_m^T; ``solve(task_rate)`` the minimum-norm y with (C H D) y = task_rate;
     ``kernel()`` a matrix K (n x k) with K K^T the projector onto Ker(H D) (an orthonormal
     basis, or the projector itself: every use below, K K^T x or K (S K)^+, is the same for
     both). One or two independent rows, nearly every frame, are solved with the closed-form
@@ -172,10 +172,16 @@ class _TaskSpace:
         self.U, self.singular, self.Vt = U, singular, Vt
 
     def combine(self, rate):
+        """e1's wanted rate C rate (eq. 6)."""
         if self.gram_inverse is not None:
-            return rate, self.H
-        C = self.U[:, :self.rank].T                        # eq. 6
-        return C @ rate, C @ self.H
+            return rate
+        return self.U[:, :self.rank].T @ rate
+
+    def task_jacobian(self):
+        """J1 = C H (eq. 6)."""
+        if self.gram_inverse is not None:
+            return self.H
+        return self.U[:, :self.rank].T @ self.H
 
     def solve(self, task_rate):
         if self.gram_inverse is not None:
@@ -217,7 +223,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     rate = -gain * error
     if feature_velocity is not None:
         rate -= (1.0 - gain * dt) * feature_velocity
-    task_rate, J1 = space.combine(rate)                    # wanted d e1 / dt, and J1 = C H
+    task_rate = space.combine(rate)                        # wanted d e1 / dt
     primary = space.solve(task_rate)                       # (J1 D)^+ d e1/dt, scaled coordinates
     if scale is not None:
         primary *= scale
@@ -253,6 +259,6 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool))
     lower, upper = velocity_bounds(q, limits, dt)
     velocity, s, saturated = saturate_in_null_space(
-        J1, task_rate, np.zeros(n) if secondary is None else secondary,
+        space.task_jacobian(), task_rate, np.zeros(n) if secondary is None else secondary,
         np.ones(n) if scale is None else scale, lower, upper)
     return StepResult(velocity, s, m, critical, saturated)
