@@ -90,6 +90,10 @@ class Bake:
         if foreign:
             self.frame_reason = f"other frame-change handlers may move things ({', '.join(foreign)})"
             return
+        render = self.scene.render
+        if render.frame_map_old != render.frame_map_new:
+            self.frame_reason = "the scene remaps time (Time Stretching)"
+            return
         self.frame_reason = self.session.root_motion()
         if self.frame_reason:
             return

@@ -142,7 +142,7 @@ def test_the_bake_without_frame_changes_keys_what_the_bake_with_them_keys(empty_
     assert fast_errors[0] > 0.05 and fast_errors[-1] < 0.01     # it did servo
 
 
-@pytest.mark.parametrize("case", ["target constraint", "animated armature", "animated camera"])
+@pytest.mark.parametrize("case", ["target constraint", "animated armature", "animated camera", "time stretching"])
 def test_the_bake_changes_frame_when_the_motion_needs_it_and_still_servoes(empty_scene, case):
     scene = empty_scene
     armature, ball = _moving_ball_rig(scene)
@@ -158,11 +158,14 @@ def test_the_bake_changes_frame_when_the_motion_needs_it_and_still_servoes(empty
         _key(armature, "location", 1, tuple(armature.location))
         _key(armature, "location", 60, tuple(armature.location + armature.location.__class__((0.1, 0.0, 0.0))))
         expected = "armature"
-    else:
+    elif case == "animated camera":
         camera = armature.eye_servo.camera
         _key(camera.data, "lens", 1, 35.0)
         _key(camera.data, "lens", 60, 35.0)
         expected = "lens"
+    else:
+        scene.render.frame_map_old, scene.render.frame_map_new = 100, 120
+        expected = "remaps time"
     scene.frame_set(1)
     bake, values, errors = _bake_values(scene, armature, list(range(1, 61)))
     assert bake.trajectory is None and expected in bake.frame_reason, bake.frame_reason
