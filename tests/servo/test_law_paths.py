@@ -1,0 +1,73 @@
+"""The law's two ways of splitting H (law._TaskSpace): the closed-form Gram inverse used for one or
+two independent rows gives the same joint velocity as the SVD, in every branch of the law."""
+
+import numpy as np
+import pytest
+
+from addon.servo import JointLimits, ServoSettings, servo_step
+from addon.servo import law
+from addon.servo.saturation import velocity_bounds
+
+
+def _by_svd(monkeypatch):
+    monkeypatch.setattr(law._TaskSpace, "_try_gram", lambda self, Hs, tolerance: None)
+
+
+def _problems(rows, count=300, seed=0):
+    rng = np.random.default_rng(seed + rows)
+    for trial in range(count):
+        n = int(rng.integers(rows + 1, 12))
+        H = rng.normal(size=(rows, n)) * rng.choice([0.05, 1.0, 20.0])
+        lower = -rng.uniform(0.2, 1.5, n)
+        upper = rng.uniform(0.2, 1.5, n)
+        # joints anywhere in their range: many steps have axes in the critical zone or saturate
+        q = lower + (upper - lower) * rng.uniform(0.0, 1.0, n)
+        limits = JointLimits.make(lower, upper, rng.uniform(0.5, 4.0, n))
+        error = rng.normal(size=rows) * rng.choice([0.01, 0.3])
+        weights = rng.uniform(0.0, 3.0, n) if trial % 3 == 0 else None
+        if weights is not None:
+            weights[0] = max(weights[0], 0.1)
+        feature_velocity = rng.normal(size=rows) * 0.1 if trial % 2 else None
+        secondary = rng.normal(size=n) * 0.2 if trial % 5 == 0 else None
+        yield H, error, q, limits, weights, feature_velocity, secondary
+
+
+@pytest.mark.parametrize("rows", [1, 2])
+@pytest.mark.parametrize("method", ["NONE", "GRADIENT", "REDUNDANCY"])
+def test_the_gram_path_steps_as_the_svd(monkeypatch, rows, method):
+    settings = ServoSettings(gain=4.0, method=method)
+    problems = list(_problems(rows))
+    fast = [servo_step(H, e, q, 1 / 24, lim, settings, w, fv, z) for H, e, q, lim, w, fv, z in problems]
+    _by_svd(monkeypatch)
+    reference = [servo_step(H, e, q, 1 / 24, lim, settings, w, fv, z) for H, e, q, lim, w, fv, z in problems]
+    critical = saturated = differ = 0
+    for a, b, (H, e, q, lim, w, fv, z) in zip(fast, reference, problems):
+        assert a.rank == b.rank
+        critical += bool(a.critical.any())
+        if not (a.saturated.any() or b.saturated.any()):
+            np.testing.assert_allclose(a.velocity, b.velocity, rtol=1e-7, atol=1e-9)
+            assert a.task_scale == b.task_scale == 1.0 and (a.critical == b.critical).all()
+            continue
+        # Held at the limits, the final guarantee's greedy choice of joints may break a near tie
+        # the other way after rounding: then both steps stay within the bounds and do about as much.
+        saturated += 1
+        lower, upper = velocity_bounds(q, lim, 1 / 24)
+        for result in (a, b):
+            assert (result.velocity >= lower - 1e-9).all() and (result.velocity <= upper + 1e-9).all()
+        if not np.allclose(a.velocity, b.velocity, rtol=1e-7, atol=1e-9):
+            differ += 1
+            assert abs(a.task_scale - b.task_scale) < 0.05
+    if method == "REDUNDANCY":
+        assert critical > 20          # the avoidance's branch was exercised, not only the plain step
+    assert saturated > 5              # and the final guarantee's
+    assert differ <= max(1, saturated // 20), (differ, saturated)
+
+
+def test_nearly_dependent_rows_are_left_to_the_svd():
+    # two rows 1e-8 apart in direction: the Gram matrix would square their condition number
+    H = np.array([[1.0, 0.5, 0.2, 0.0], [1.0, 0.5, 0.2 + 1e-8, 0.0]])
+    space = law._TaskSpace(H, H, 1e-6)
+    assert space.gram_inverse is None and space.rank == 1
+    H = np.array([[1.0, 0.5, 0.2, 0.0], [0.0, 0.5, -0.2, 1.0]])
+    space = law._TaskSpace(H, H, 1e-6)
+    assert space.gram_inverse is not None and space.rank == 2
