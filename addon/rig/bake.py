@@ -7,7 +7,10 @@ layer (``layer.py``: an NLA track above the base action), never into the base ac
 The chain's state stays in arrays during the bake; where the servo may use its own
 forward kinematics (``RigSession.model_blocker``), only the scene's other animation is
 evaluated per frame (the armature is not re-evaluated), otherwise the pose is written
-and the depsgraph updated each frame. Keys are written once at the end, in bulk, and
+and the depsgraph updated each frame. When moreover the targets move only by their own
+F-Curves and the chain's root and eye camera are not animated, the bake does not change
+frame at all: the targets' world matrices over the range come from ``trajectory.py``
+(``frame_reason`` says why not, when it does change frame). Keys are written once at the end, in bulk, and
 only replace the chain's keys inside the range (``keys.replace_keys``); they are marked
 as generated keys. The image error is keyed as custom properties (``live.py``).
 """
