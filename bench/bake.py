@@ -488,8 +488,10 @@ class Result:
     def _floor(rig):
         """Seconds per frame that any servoed bake pays before reading or keying anything: the
         chain's own kinematics (pose, camera and J for a new q) and one step of the core's law
-        on this chain's H (n x 2, a point), each timed alone; and, for reference, one frame
-        change (which the bake skips when the targets move by their own F-Curves)."""
+        on this chain's H (n x 2, a point), each timed alone; for reference, one frame change
+        (which the bake skips when the targets move by their own F-Curves); and the seconds our
+        bake's ``finish`` takes (keys of the whole range, the error properties, the frame set
+        back), which any bake that keys its result pays once."""
         import numpy as np
         with captured_stdout():
             built = build_scene(servo=True, rig=rig)
@@ -520,7 +522,18 @@ class Result:
             for _ in frames:
                 servo_step(H, error, q, 1 / 24, session.limits, session.law, session.chain.weights)
             step = min(step, (time.perf_counter() - started) / len(frames))
-        return kinematics + step, kinematics, step, frame_set
+        finish = float("inf")
+        from eye_servo.addon.rig.bake import Bake
+        for _ in range(RUNS):
+            with captured_stdout():
+                built = build_scene(servo=True, rig=rig)
+                bake = Bake(built.scene, built.armature, FRAMES[0], FRAMES[1], bpy.context.evaluated_depsgraph_get)
+                while not bake.done:
+                    bake.advance()
+                started = time.perf_counter()
+                bake.finish()
+                finish = min(finish, time.perf_counter() - started)
+        return kinematics + step, kinematics, step, frame_set, finish
 
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
@@ -547,6 +560,8 @@ class Result:
             f"# floor: the chain's own kinematics ({1e6 * self.floor[1]:.1f} us) + one step of the law ({1e6 * self.floor[2]:.1f} us)"
             f" a frame, each timed alone, before reading or keying anything: ratio {self.floor[0] * frames / self.native:.2f}"
             f" (a frame change, skipped here: {1e6 * self.floor[3]:.1f} us)",
+            f"# floor: writing the keys and going back to the first frame after the servo ({1000 * self.floor[4]:.2f} ms): "
+            f"ratio {self.floor[4] / self.native:.2f}; with the above, ratio {(self.floor[0] * frames + self.floor[4]) / self.native:.2f}",
         ]
 
 
