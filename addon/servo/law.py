@@ -21,6 +21,12 @@ target motion as lag.
 Per-joint ``weights`` (>= 0) give the weighted pseudo-inverse D (H D)^+ with D = diag
 (sqrt(w)): a joint of weight 4 moves about twice as readily as one of weight 1, and a
 joint of weight 0 does not move at all.
+
+Speed: one or two independent rows (an image point) are solved by the closed-form inverse
+of the Gram matrix instead of the SVD, and when such a step is only the main task (nothing
+braked, nothing held at a limit) it is computed in plain Python arithmetic (``_small_step``),
+about three times faster than numpy calls on arrays this small. Both give the general
+path's result (tests/servo/test_law_paths.py).
 """
 
 import math
@@ -31,7 +37,7 @@ import numpy as np
 
 from .errors import ServoError
 from .limits import JointLimits, gradient_velocity, redundancy_velocity
-from .saturation import saturate_in_null_space, step_is_within_limits, velocity_bounds
+from .saturation import BOUND_MARGIN, saturate_in_null_space, step_is_within_limits, velocity_bounds
 
 METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
 
@@ -203,6 +209,80 @@ class _TaskSpace:
         return self.Hs.shape[1] - self.rank
 
 
+def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
+    """The step of ``servo_step`` when it reduces to the main task, for one or two rows (one image
+    point: nearly every frame of a bake), in plain Python arithmetic (a numpy call costs about as
+    much as this whole function on arrays this small); None when the general path is needed.
+
+    It is the same arithmetic as the general path takes there: q' = D (H D)^T ((H D)(H D)^T)^-1 r
+    with r = -lambda e - (1 - lambda dt) ds/dt (the Gram path of ``_TaskSpace``), returned only when
+    the general path would return it unchanged: the rows well conditioned, no axis past its
+    activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY), and the step within the
+    limits and speed limits. Any other case, bad input included, goes to the general path (which
+    explains bad input in plain words).
+    """
+    if not (isinstance(H, np.ndarray) and H.ndim == 2 and isinstance(q, np.ndarray) and isinstance(error, np.ndarray)):
+        return None
+    rows, n = H.shape
+    if not (1 <= rows <= 2 and rows < n and q.shape == (n,) and error.shape == (rows,) and limits.size == n):
+        return None
+    if not (isinstance(dt, float) and dt > 0.0 and math.isfinite(dt)):
+        return None
+    h = H.tolist()
+    if weights is None:
+        scale = None
+    else:
+        w = weights.tolist() if isinstance(weights, np.ndarray) else None
+        if w is None or len(w) != n or min(w) < 0.0 or not math.isfinite(sum(w)) or sum(w) == 0.0:
+            return None
+        scale = [math.sqrt(x) for x in w]
+        h = [[x * s for x, s in zip(row, scale)] for row in h]
+    gain = settings.gain
+    rate = [-gain * e for e in error.tolist()]
+    if feature_velocity is not None:
+        if not (isinstance(feature_velocity, np.ndarray) and feature_velocity.shape == (rows,)):
+            return None
+        keep = 1.0 - gain * dt
+        rate = [r - keep * f for r, f in zip(rate, feature_velocity.tolist())]
+    if rows == 1:
+        (h0,) = h
+        g = math.fsum(x * x for x in h0)
+        if not g > 0.0:
+            return None
+        y0 = rate[0] / g
+        primary = [x * y0 for x in h0]
+    else:
+        h0, h1 = h
+        a = math.fsum(x * x for x in h0)
+        b = math.fsum(x * y for x, y in zip(h0, h1))
+        c = math.fsum(y * y for y in h1)
+        largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+        det = a * c - b * b
+        if not (largest > 0.0 and det > 0.0) or \
+                math.sqrt(det / largest) <= 1e3 * settings.rank_tolerance * math.sqrt(largest):
+            return None
+        y0 = (c * rate[0] - b * rate[1]) / det
+        y1 = (a * rate[1] - b * rate[0]) / det
+        primary = [x * y0 + y * y1 for x, y in zip(h0, h1)]
+    if scale is not None:
+        primary = [p * s for p, s in zip(primary, scale)]
+    if not math.isfinite(math.fsum(primary) + math.fsum(q.tolist())):
+        return None
+    low, high, inner_low, inner_high, speed = limits.as_lists(settings.rho, BOUND_MARGIN)
+    method = settings.method
+    for p, x, lo, hi, inner_lo, inner_hi, top in zip(primary, q.tolist(), low, high, inner_low, inner_high, speed):
+        step = p * dt
+        predicted = x + step
+        if method == "REDUNDANCY" and (step > max(hi - x, 0.0) or step < min(lo - x, 0.0)):
+            return None                     # critical at q + q' dt: the redundancy scheme brakes it
+        if method == "GRADIENT" and (x > hi or x < lo):
+            return None                     # past a threshold: the gradient of h_s is not zero
+        if (predicted - inner_lo) * (inner_hi - predicted) < 0.0 or abs(p) > top:
+            return None                     # the final guarantee would change the step
+    stopped = np.zeros(n, dtype=bool)
+    return StepResult(np.array(primary), 1.0, rows, stopped, stopped.copy())
+
+
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,
                secondary_velocity=None):
     """Joint velocity q' for one step of length dt (see the module docstring).
@@ -212,6 +292,10 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     """
     if limits is None:
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
+    if secondary_velocity is None:
+        small = _small_step(H, error, q, dt, limits, settings, weights, feature_velocity)
+        if small is not None:
+            return small
     H, error, q, scale, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
     n = q.size
     gain = settings.gain

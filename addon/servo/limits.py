@@ -58,6 +58,17 @@ class JointLimits:
     def size(self):
         return self.lower.size
 
+    def as_lists(self, rho, relative_margin):
+        """(activation lower, activation upper, inner lower, inner upper, max speed) as Python lists,
+        cached: the one-point fast path of the law (``law._small_step``) reads them every frame."""
+        key = ("lists", rho, relative_margin)
+        cache = self.__dict__.setdefault("_thresholds", {})
+        found = cache.get(key)
+        if found is None:
+            found = cache[key] = tuple(a.tolist() for a in (*self.thresholds(rho), *self.inner_bounds(relative_margin),
+                                                          self.max_velocity))
+        return found
+
     def inner_bounds(self, relative_margin):
         """The limits moved inward by relative_margin * (1 + |limit|) (never past each other)."""
         key = ("inner", relative_margin)

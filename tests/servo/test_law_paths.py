@@ -71,3 +71,54 @@ def test_nearly_dependent_rows_are_left_to_the_svd():
     H = np.array([[1.0, 0.5, 0.2, 0.0], [0.0, 0.5, -0.2, 1.0]])
     space = law._TaskSpace(H, H, 1e-6)
     assert space.gram_inverse is not None and space.rank == 2
+
+
+@pytest.mark.parametrize("method", ["NONE", "GRADIENT", "REDUNDANCY"])
+def test_the_plain_python_step_is_the_general_step(monkeypatch, method):
+    settings = ServoSettings(gain=4.0, method=method)
+    problems = [p for rows in (1, 2) for p in _problems(rows, count=400, seed=7)]
+    taken = [law._small_step(H, e, q, 1 / 24, lim, settings, w, fv) if z is None else None
+             for H, e, q, lim, w, fv, z in problems]
+    monkeypatch.setattr(law, "_small_step", lambda *args: None)
+    general = [servo_step(H, e, q, 1 / 24, lim, settings, w, fv) for H, e, q, lim, w, fv, z in problems]
+    used = 0
+    for small, reference in zip(taken, general):
+        if small is None:
+            continue
+        used += 1
+        np.testing.assert_allclose(small.velocity, reference.velocity, rtol=1e-9, atol=1e-12)
+        assert small.task_scale == reference.task_scale == 1.0 and small.rank == reference.rank
+        assert not reference.critical.any() and not reference.saturated.any()
+        assert not small.critical.any() and not small.saturated.any()
+    assert used > 50, used            # the plain-Python step was taken, not only refused
+    # every step the general path does plainly (nothing braked, nothing held) the fast one takes too
+    plain = sum(1 for (H, e, q, lim, w, fv, z), r in zip(problems, general)
+                if z is None and not r.critical.any() and not r.saturated.any() and r.task_scale == 1.0
+                and (method != "GRADIENT" or ((q >= lim.thresholds(0.1)[0]) & (q <= lim.thresholds(0.1)[1])).all()))
+    assert used >= 0.9 * plain, (used, plain)
+
+
+@pytest.mark.parametrize("bad", ["nan H", "nan error", "nan q", "zero dt", "zero weights", "shape", "zero H"])
+def test_bad_input_goes_to_the_general_path_that_explains_it(bad):
+    n = 6
+    H, error, q = np.full((2, n), 0.1), np.array([0.01, -0.02]), np.zeros(n)
+    H[1, 0] = -0.3
+    limits = JointLimits.make(-np.ones(n), np.ones(n))
+    weights, dt = None, 1 / 24
+    if bad == "nan H":
+        H[0, 2] = np.nan
+    elif bad == "nan error":
+        error[1] = np.nan
+    elif bad == "nan q":
+        q[3] = np.inf
+    elif bad == "zero dt":
+        dt = 0.0
+    elif bad == "zero weights":
+        weights = np.zeros(n)
+    elif bad == "shape":
+        error = np.zeros(3)
+    else:
+        H[:] = 0.0
+    assert law._small_step(H, error, q, dt, limits, ServoSettings(), weights, None) is None
+    with pytest.raises(law.ServoError):
+        servo_step(H, error, q, dt, limits, ServoSettings(), weights)
