@@ -23,7 +23,7 @@ Per-joint ``weights`` (>= 0) give the weighted pseudo-inverse D (H D)^+ with D =
 joint of weight 0 does not move at all.
 
 Speed: one or two independent rows (an image point) are solved by the closed-form inverse
-of the Gram matrix instead of the SVD, and when such a step is only the main task (nothing
+of the Gram matrix instead of the SVD (``_gram_inverse``), and when such a step is only the main task (nothing
 braked, nothing held at a limit) it is computed in plain Python arithmetic (``_small_step``),
 about three times faster than numpy calls on arrays this small. Both give the general
 path's result (tests/servo/test_law_paths.py).
@@ -40,6 +40,8 @@ from .limits import JointLimits, gradient_velocity, redundancy_velocity
 from .saturation import BOUND_MARGIN, saturate_in_null_space, step_is_within_limits, velocity_bounds
 
 METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
+
+_add = np.add.reduce
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,7 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
         raise ServoError(f"the limits are for {limits.size} joints but H has {n} columns")
     # One finite sum stands for all finite entries (NaN and inf propagate through it);
     # H is checked through its singular values in servo_step.
-    if not math.isfinite(float(error.sum() + q.sum())):
+    if not math.isfinite(_add(error) + _add(q)):           # ufunc reductions: no Python wrapper frame
         raise ServoError("the error or q contains NaN or infinite values")
     if not (math.isfinite(dt) and dt > 0.0):
         raise ServoError(f"the time step must be a positive number, got {dt}")
@@ -125,88 +127,30 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
     return H, error, q, scale, feature_velocity
 
 
-class _TaskSpace:
-    """H D (D the joint scale) split into its task space (eq. 6) and its kernel.
+def _gram_inverse(Hs, tolerance):
+    """((Hs Hs^T)^-1, largest singular value) for one or two well-conditioned rows, else None.
 
-    ``rank`` m, ``top`` the largest singular value; ``combine(rate)`` gives C rate and
-    ``task_jacobian()`` C H, with C = U_m^T; ``solve(task_rate)`` the minimum-norm y with (C H D) y = task_rate;
-    ``kernel()`` a matrix K (n x k) with K K^T the projector onto Ker(H D) (an orthonormal
-    basis, or the projector itself: every use below, K K^T x or K (S K)^+, is the same for
-    both). One or two independent rows, nearly every frame, are solved with the closed-form
-    inverse of the Gram matrix (H D)(H D)^T, for which C may be the identity (any orthogonal
-    C gives the same step); otherwise, or when the rows are nearly dependent, by SVD.
+    The closed-form inverse of the 1x1 or 2x2 Gram matrix replaces the SVD nearly every frame;
+    rows whose smallest singular value is within 1e3 x ``tolerance`` of dependent are left to
+    the SVD (the Gram matrix squares their condition number). Then C may be the identity: any
+    orthogonal combination matrix gives the same step.
     """
-
-    def __init__(self, H, Hs, tolerance):
-        self.H, self.Hs = H, Hs
-        self._kernel = None
-        self.gram_inverse = None
-        l, n = Hs.shape
-        if l <= 2 and l < n:
-            self._try_gram(Hs, tolerance)
-        if self.gram_inverse is None:
-            self._svd(Hs, tolerance)
-
-    def _try_gram(self, Hs, tolerance):
-        G = (Hs @ Hs.T).tolist()
-        if len(G) == 1:
-            largest = smallest = G[0][0]
-            inverse = [[1.0 / largest]] if largest > 0.0 else None
-        else:
-            (a, b), (_, c) = G
-            half_trace = 0.5 * (a + c)
-            largest = half_trace + math.sqrt(0.25 * (a - c) ** 2 + b * b)
-            det = a * c - b * b
-            smallest = det / largest if largest > 0.0 else 0.0
-            inverse = [[c / det, -b / det], [-b / det, a / det]] if det > 0.0 else None
-        if not math.isfinite(largest):
-            raise ServoError("H contains NaN or infinite values")
-        self.top = math.sqrt(max(largest, 0.0))
-        if inverse is not None and math.sqrt(max(smallest, 0.0)) > 1e3 * tolerance * self.top:
-            self.gram_inverse = np.array(inverse)
-            self.rank = len(G)
-
-    def _svd(self, Hs, tolerance):
-        try:
-            U, singular, Vt = np.linalg.svd(Hs, full_matrices=True)
-        except np.linalg.LinAlgError:
-            singular = None
-        if singular is None or not math.isfinite(singular[0]):
-            raise ServoError("H contains NaN or infinite values")
-        self.top = float(singular[0])
-        self.rank = int(np.count_nonzero(singular > tolerance * singular[0])) if self.top > 0.0 else 0
-        self.U, self.singular, self.Vt = U, singular, Vt
-
-    def combine(self, rate):
-        """e1's wanted rate C rate (eq. 6)."""
-        if self.gram_inverse is not None:
-            return rate
-        return self.U[:, :self.rank].T @ rate
-
-    def task_jacobian(self):
-        """J1 = C H (eq. 6)."""
-        if self.gram_inverse is not None:
-            return self.H
-        return self.U[:, :self.rank].T @ self.H
-
-    def solve(self, task_rate):
-        if self.gram_inverse is not None:
-            return self.Hs.T @ (self.gram_inverse @ task_rate)
-        m = self.rank
-        return self.Vt[:m].T @ (task_rate / self.singular[:m])
-
-    def kernel(self):
-        if self._kernel is None:
-            if self.gram_inverse is not None:
-                n = self.Hs.shape[1]
-                self._kernel = np.eye(n) - self.Hs.T @ (self.gram_inverse @ self.Hs)
-            else:
-                self._kernel = self.Vt[self.rank:].T
-        return self._kernel
-
-    @property
-    def kernel_size(self):
-        return self.Hs.shape[1] - self.rank
+    G = (Hs @ Hs.T).tolist()
+    if len(G) == 1:
+        largest = smallest = G[0][0]
+        inverse = [[1.0 / largest]] if largest > 0.0 else None
+    else:
+        (a, b), (_, c) = G
+        largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+        det = a * c - b * b
+        smallest = det / largest if largest > 0.0 else 0.0
+        inverse = [[c / det, -b / det], [-b / det, a / det]] if det > 0.0 else None
+    if not math.isfinite(largest):
+        raise ServoError("H contains NaN or infinite values")
+    top = math.sqrt(max(largest, 0.0))
+    if inverse is None or math.sqrt(max(smallest, 0.0)) <= 1e3 * tolerance * top:
+        return None
+    return np.array(inverse), top
 
 
 def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
@@ -215,8 +159,8 @@ def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
     much as this whole function on arrays this small); None when the general path is needed.
 
     It is the same arithmetic as the general path takes there: q' = D (H D)^T ((H D)(H D)^T)^-1 r
-    with r = -lambda e - (1 - lambda dt) ds/dt (the Gram path of ``_TaskSpace``), returned only when
-    the general path would return it unchanged: the rows well conditioned, no axis past its
+    with r = -lambda e - (1 - lambda dt) ds/dt (the Gram path of ``servo_step``), returned only when
+    the general path would return it unchanged: the rows well conditioned (``_gram_inverse``'s test), no axis past its
     activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY), and the step within the
     limits and speed limits. Any other case, bad input included, goes to the general path (which
     explains bad input in plain words).
@@ -292,7 +236,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     """
     if limits is None:
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
-    if secondary_velocity is None:
+    if secondary_velocity is None and getattr(H, "ndim", 0) == 2 and len(H) <= 2:
         small = _small_step(H, error, q, dt, limits, settings, weights, feature_velocity)
         if small is not None:
             return small
@@ -300,21 +244,38 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     n = q.size
     gain = settings.gain
 
-    space = _TaskSpace(H, H if scale is None else H * scale, settings.rank_tolerance)
-    if space.top < 1e-12:
-        raise ServoError("the task does not depend on the chain's joints (H is zero): nothing the chain does changes what the eye sees")
-    m = space.rank
+    Hs = H if scale is None else H * scale
     rate = -gain * error
     if feature_velocity is not None:
         rate -= (1.0 - gain * dt) * feature_velocity
-    task_rate = space.combine(rate)                        # wanted d e1 / dt
-    primary = space.solve(task_rate)                       # (J1 D)^+ d e1/dt, scaled coordinates
+    l = H.shape[0]
+    gram = _gram_inverse(Hs, settings.rank_tolerance) if l <= 2 and l < n else None
+    if gram is not None:                                   # C = I, J1 = H
+        inverse, _ = gram
+        m, task_rate, J1 = l, rate, H
+        primary = Hs.T @ (inverse @ rate)
+        kernel = None                                      # the projector on Ker, made if needed
+    else:
+        try:
+            U, singular, Vt = np.linalg.svd(Hs, full_matrices=True)
+        except np.linalg.LinAlgError:
+            singular = None
+        if singular is None or not math.isfinite(singular[0]):
+            raise ServoError("H contains NaN or infinite values")
+        if singular[0] < 1e-12:
+            raise ServoError("the task does not depend on the chain's joints (H is zero): nothing the chain does changes what the eye sees")
+        cut = settings.rank_tolerance * singular[0]
+        m = singular.size if singular[-1] > cut else int(np.count_nonzero(singular > cut))   # sorted: full rank?
+        C = U[:, :m].T                                     # eq. 6
+        task_rate = C @ rate                               # wanted d e1 / dt
+        primary = Vt[:m].T @ (task_rate / singular[:m])    # (J1 D)^+ d e1/dt, scaled coordinates
+        J1 = None
+        kernel = Vt[m:].T                                  # orthonormal basis of Ker, scaled coordinates
     if scale is not None:
         primary *= scale
 
-    def scaled_kernel():
-        kernel = space.kernel()
-        return kernel if scale is None else scale[:, None] * kernel
+    def projector():                                       # the Gram path's kernel: P = I - Hs^+ Hs
+        return np.eye(n) - Hs.T @ (inverse @ Hs)
 
     wanted = None                                          # the caller's secondary task, in Ker J1
     if secondary_velocity is not None:
@@ -322,17 +283,27 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         if z.shape != (n,) or not math.isfinite(float(z.sum())):
             raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
         if m < n:                                          # weighted projector D K K^T D^-1 on Ker J1
+            if kernel is None:
+                kernel = projector()
             unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
-            wanted = scaled_kernel() @ (space.kernel().T @ unscaled)
+            wanted = kernel @ (kernel.T @ unscaled)
+            if scale is not None:
+                wanted *= scale
 
     secondary = None
     critical = None
     moving = primary if wanted is None else primary + wanted
     if settings.method == "REDUNDANCY":
-        secondary, critical = redundancy_velocity(q, moving, scaled_kernel if m < n else None, limits,
-                                                  settings.rho, settings.rho1, dt)
+        if m == n:
+            scaled = None
+        elif kernel is None:                               # made only if an axis is critical
+            scaled = projector if scale is None else (lambda: scale[:, None] * projector())
+        else:
+            scaled = kernel if scale is None else scale[:, None] * kernel
+        secondary, critical = redundancy_velocity(q, moving, scaled, limits, settings.rho, settings.rho1, dt)
     elif settings.method == "GRADIENT" and m < n:
-        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (space.kernel, scale))
+        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain,
+                                      (projector if kernel is None else kernel, scale))
     if wanted is not None:
         secondary = wanted if secondary is None else wanted + secondary
     velocity = primary if secondary is None else primary + secondary
@@ -343,6 +314,6 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool))
     lower, upper = velocity_bounds(q, limits, dt)
     velocity, s, saturated = saturate_in_null_space(
-        space.task_jacobian(), task_rate, np.zeros(n) if secondary is None else secondary,
+        C @ H if J1 is None else J1, task_rate, np.zeros(n) if secondary is None else secondary,
         np.ones(n) if scale is None else scale, lower, upper)
     return StepResult(velocity, s, m, critical, saturated)

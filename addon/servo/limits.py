@@ -18,6 +18,8 @@ import numpy as np
 
 from .errors import ServoError, finite_array
 
+_any = np.logical_or.reduce        # ndarray.any without its Python wrapper: the law calls it every frame
+
 
 @dataclass(frozen=True)
 class JointLimits:
@@ -26,6 +28,10 @@ class JointLimits:
     lower: np.ndarray
     upper: np.ndarray
     max_velocity: np.ndarray
+
+    def __post_init__(self):
+        # derived arrays (thresholds, bounds), computed once: the law asks for them every frame
+        object.__setattr__(self, "_cache", {})
 
     @classmethod
     def make(cls, lower, upper, max_velocity=None):
@@ -62,7 +68,7 @@ class JointLimits:
         """(activation lower, activation upper, inner lower, inner upper, max speed) as Python lists,
         cached: the one-point fast path of the law (``law._small_step``) reads them every frame."""
         key = ("lists", rho, relative_margin)
-        cache = self.__dict__.setdefault("_thresholds", {})
+        cache = self._cache
         found = cache.get(key)
         if found is None:
             found = cache[key] = tuple(a.tolist() for a in (*self.thresholds(rho), *self.inner_bounds(relative_margin),
@@ -72,7 +78,7 @@ class JointLimits:
     def inner_bounds(self, relative_margin):
         """The limits moved inward by relative_margin * (1 + |limit|) (never past each other)."""
         key = ("inner", relative_margin)
-        cache = self.__dict__.setdefault("_thresholds", {})
+        cache = self._cache
         found = cache.get(key)
         if found is None:
             with np.errstate(invalid="ignore"):
@@ -106,7 +112,7 @@ class JointLimits:
 
         Cached per rho: the law asks for the same thresholds every frame.
         """
-        cache = self.__dict__.setdefault("_thresholds", {})
+        cache = self._cache
         found = cache.get(rho)
         if found is None:
             span = self.upper - self.lower
@@ -191,7 +197,7 @@ def redundancy_velocity(q, primary, kernel_basis, limits, rho, rho1, dt, max_rou
     room_down = np.minimum(low_start - q, 0.0)
     step = primary * dt
     critical = (step > room_up) | (step < room_down)
-    if kernel_basis is None or not critical.any():
+    if kernel_basis is None or not _any(critical):
         return None, critical
     if callable(kernel_basis):
         kernel_basis = kernel_basis()
@@ -210,7 +216,7 @@ def redundancy_velocity(q, primary, kernel_basis, limits, rho, rho1, dt, max_rou
         step = (primary + correction) * dt
         toward = (step > room_up) | (step < room_down)
         toward &= ~critical
-        if not toward.any():
+        if not _any(toward):
             break
         new = toward.nonzero()[0].tolist()
         critical |= toward

@@ -23,6 +23,8 @@ import numpy as np
 #: Relative margin kept inside each bound, so q + q' dt never crosses it by rounding.
 BOUND_MARGIN = 1e-12
 
+_all = np.logical_and.reduce
+
 
 def velocity_bounds(q, limits, dt):
     """The box of joint velocities that keeps q + q' dt inside the limits for this step."""
@@ -48,8 +50,9 @@ def step_is_within_limits(q, velocity, limits, dt):
     """True when q + q' dt stays inside the (margin-shrunk) limits and q' within its speed limits."""
     inner_lower, inner_upper = limits.inner_bounds(BOUND_MARGIN)
     predicted = q + velocity * dt
-    return bool(((predicted - inner_lower) * (inner_upper - predicted) >= 0.0).all()
-                and (np.abs(velocity) <= limits.max_velocity).all())
+    # ufunc reductions called directly (ndarray.all goes through a Python wrapper): every frame
+    return bool(_all((predicted - inner_lower) * (inner_upper - predicted) >= 0.0)
+                and _all(np.abs(velocity) <= limits.max_velocity))
 
 
 def _largest_scale(a, b, lower, upper):

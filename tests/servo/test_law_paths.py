@@ -1,4 +1,4 @@
-"""The law's two ways of splitting H (law._TaskSpace): the closed-form Gram inverse used for one or
+"""The law's two ways of splitting H: the closed-form Gram inverse (law._gram_inverse) used for one or
 two independent rows gives the same joint velocity as the SVD, in every branch of the law."""
 
 import numpy as np
@@ -10,7 +10,7 @@ from addon.servo.saturation import velocity_bounds
 
 
 def _by_svd(monkeypatch):
-    monkeypatch.setattr(law._TaskSpace, "_try_gram", lambda self, Hs, tolerance: None)
+    monkeypatch.setattr(law, "_gram_inverse", lambda Hs, tolerance: None)
 
 
 def _problems(rows, count=300, seed=0):
@@ -66,11 +66,12 @@ def test_the_gram_path_steps_as_the_svd(monkeypatch, rows, method):
 def test_nearly_dependent_rows_are_left_to_the_svd():
     # two rows 1e-8 apart in direction: the Gram matrix would square their condition number
     H = np.array([[1.0, 0.5, 0.2, 0.0], [1.0, 0.5, 0.2 + 1e-8, 0.0]])
-    space = law._TaskSpace(H, H, 1e-6)
-    assert space.gram_inverse is None and space.rank == 1
+    assert law._gram_inverse(H, 1e-6) is None
+    assert servo_step(H, np.array([0.01, 0.01]), np.zeros(4), 1 / 24).rank == 1      # the SVD's rank
     H = np.array([[1.0, 0.5, 0.2, 0.0], [0.0, 0.5, -0.2, 1.0]])
-    space = law._TaskSpace(H, H, 1e-6)
-    assert space.gram_inverse is not None and space.rank == 2
+    inverse, top = law._gram_inverse(H, 1e-6)
+    np.testing.assert_allclose(inverse, np.linalg.inv(H @ H.T))
+    assert top == pytest.approx(np.linalg.svd(H, compute_uv=False)[0])
 
 
 @pytest.mark.parametrize("method", ["NONE", "GRADIENT", "REDUNDANCY"])
