@@ -100,9 +100,45 @@ class Bake:
         self.frame_reason = self.session.root_motion()
         if self.frame_reason:
             return
-        self.trajectory, self.frame_reason = Trajectory.build(self.session.reader.objects, self.frames, depsgraph)
-        if self.trajectory is not None:
+        trajectory, self.frame_reason = Trajectory.build(self.session.reader.objects, self.frames, depsgraph)
+        if trajectory is None:
+            return
+        self.frame_reason = self._disagreement(trajectory)
+        if self.frame_reason is None:
+            self.trajectory = trajectory
             self.session.static_root = True
+
+    def _disagreement(self, trajectory):
+        """Blender's own evaluation at the range's middle and last frames against the trajectory, the
+        root's frame and the eye camera's offset at the current frame: the last guard against a motion
+        the rules of ``trajectory.unsupported`` and ``RigSession.root_motion`` do not foresee.
+        None when they agree, else what differs."""
+        from .session import evaluated_chain
+        from .trajectory import CHECK_TOLERANCE
+        scene, chain = self.scene, self.session.chain
+
+        def frame_of_chain():
+            armature_world, matrices, camera_world, _, _, parent_matrix = evaluated_chain(chain, self.depsgraph_of())
+            return np.concatenate([armature_world, parent_matrix,
+                                   np.linalg.inv(armature_world @ matrices[-1]) @ camera_world])
+
+        def differs(ours, theirs):
+            return float(np.abs(ours - theirs).max()) > CHECK_TOLERANCE * (1.0 + float(np.abs(theirs).max()))
+
+        start = frame_of_chain()
+        frame_now = scene.frame_current
+        try:
+            for frame in sorted({self.frames[len(self.frames) // 2], self.frames[-1]} - {frame_now}):
+                scene.frame_set(frame)
+                depsgraph = self.depsgraph_of()
+                for obj in self.session.reader.objects:
+                    if differs(trajectory.world(obj, frame), np.array(obj.evaluated_get(depsgraph).matrix_world)):
+                        return f"'{obj.name}' moves otherwise than its F-Curves say (at frame {frame})"
+                if differs(start, frame_of_chain()):
+                    return f"the chain's root or the eye camera moves with the frame (at frame {frame})"
+        finally:
+            scene.frame_set(frame_now)
+        return None
 
     @property
     def use_model(self):

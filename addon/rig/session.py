@@ -90,6 +90,33 @@ def _animated_paths(armature):
     return paths
 
 
+def camera_moves(camera):
+    """True when the eye camera's own transform is animated (its action, NLA strips or drivers)."""
+    anim = camera.animation_data
+    if anim is None:
+        return False
+    if len(anim.drivers) or any(len(track.strips) and not track.mute for track in anim.nla_tracks):
+        return True
+    return any(f.data_path in TRANSFORM_PATHS for f in fcurves_of(camera) or ())
+
+
+def _ik_reach(armature, names):
+    """The first of ``names`` that an enabled IK or Spline IK constraint of the armature moves, or None
+    (such a constraint moves its bone and up to ``chain_count`` parents, all of them for 0)."""
+    for pose_bone in armature.pose.bones:
+        for constraint in pose_bone.constraints:
+            if constraint.mute or constraint.type not in ("IK", "SPLINE_IK"):
+                continue
+            count = constraint.chain_count or len(armature.pose.bones)
+            bone = pose_bone.bone if constraint.type == "SPLINE_IK" or getattr(constraint, "use_tail", True) \
+                else pose_bone.bone.parent
+            while bone is not None and count > 0:
+                if bone.name in names:
+                    return bone.name
+                bone, count = bone.parent, count - 1
+    return None
+
+
 class RigSession:
     """The servo of one armature: chain, limits, law settings and the moving-target estimate."""
 
@@ -143,6 +170,9 @@ class RigSession:
                 return f"bone '{name}', a parent of the chain, is animated"
             if any(not c.mute for c in armature.pose.bones[name].constraints):
                 return f"bone '{name}', a parent of the chain, has constraints"
+        reached = _ik_reach(armature, set(ancestors))
+        if reached:
+            return f"an IK constraint moves bone '{reached}', a parent of the chain"
         camera = chain.camera
         data_anim = camera.data.animation_data
         if data_anim is not None and (data_anim.action is not None or len(data_anim.drivers)):
@@ -161,9 +191,7 @@ class RigSession:
         if _depends_on(self.chain.camera.parent, self.armature, set()):
             return "the eye camera's parent depends on the chain"
         camera = self.chain.camera
-        if any(not c.mute for c in camera.constraints) or camera.animation_data is not None and (
-                len(camera.animation_data.drivers)
-                or any(f.data_path in TRANSFORM_PATHS for f in fcurves_of(camera) or ())):
+        if any(not c.mute for c in camera.constraints) or camera_moves(camera):
             return f"the eye camera '{camera.name}' moves on its bone"     # the model keeps its offset fixed
         animated = _animated_paths(self.armature)
         moves_root = any(d.kind == "LOCATION" for d in self.chain.dofs)

@@ -24,7 +24,8 @@ from .keys import fcurves_of
 
 #: The transform channels of an object and their default values.
 TRANSFORM_PATHS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
-                   "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale")
+                   "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale",
+                   "rotation_mode")
 
 #: Largest difference (metres, or matrix entries) allowed between the computed and the evaluated
 #: world matrix at the current frame (Blender evaluates in single precision).
@@ -63,21 +64,30 @@ def _animation_reason(obj):
     return None
 
 
+def _parent_reason(obj):
+    """Why ``obj``'s parenting may move it otherwise than by its parent's object transform, or None."""
+    parent = obj.parent
+    if parent is None:
+        return None
+    if obj.parent_type != "OBJECT":
+        return f"'{obj.name}' is parented to a {obj.parent_type.lower()} of '{parent.name}'"
+    if parent.type == "CURVE" and parent.data.use_path:
+        return f"'{obj.name}' follows the path of '{parent.name}'"
+    return None
+
+
 def _is_static(obj, seen):
     """True when nothing in ``obj``'s own transform or its parents' changes with the frame."""
     while obj is not None:
-        if obj.name in seen:
+        if obj.name_full in seen:
             return True
-        seen.add(obj.name)
+        seen.add(obj.name_full)
         if any(not c.mute for c in obj.constraints):
             return False
-        if obj.rigid_body is not None or _animation_reason(obj):
+        if obj.rigid_body is not None or _animation_reason(obj) or _parent_reason(obj):
             return False
         if any(f.data_path in TRANSFORM_PATHS for f in fcurves_of(obj) or ()):
             return False
-        if obj.type == "ARMATURE" and obj.animation_data is not None and any(
-                f.data_path.startswith("pose.bones") for f in fcurves_of(obj) or ()):
-            return False            # a bone parent may move
         obj = obj.parent
     return True
 
@@ -88,9 +98,11 @@ def unsupported(obj):
         return f"'{obj.name}' has constraints"
     if obj.rigid_body is not None:
         return f"'{obj.name}' is a rigid body"
-    reason = _animation_reason(obj)
+    reason = _animation_reason(obj) or _parent_reason(obj)
     if reason:
-        return f"'{obj.name}' {reason}"
+        return reason if reason.startswith("'") else f"'{obj.name}' {reason}"
+    if any(f.data_path == "rotation_mode" for f in fcurves_of(obj) or ()):
+        return f"'{obj.name}' has its rotation mode keyed"
     if obj.parent is not None and not _is_static(obj.parent, set()):
         return f"the parent of '{obj.name}' moves"
     return None
@@ -159,7 +171,7 @@ class Trajectory:
     def __init__(self, frames, worlds):
         self.frames = list(frames)
         self._index = {frame: i for i, frame in enumerate(self.frames)}
-        self._worlds = worlds            # name -> (frames, 4, 4)
+        self._worlds = worlds            # name_full -> (frames, 4, 4)
 
     @classmethod
     def build(cls, objects, frames, depsgraph):
@@ -170,7 +182,7 @@ class Trajectory:
         """
         worlds = {}
         for obj in objects:
-            if obj.name in worlds:
+            if obj.name_full in worlds:
                 continue
             reason = unsupported(obj)
             if reason:
@@ -184,9 +196,9 @@ class Trajectory:
                 return None, f"'{obj.name}' has a zero scale"
             if np.abs(basis_now - np.array(evaluated.matrix_basis)).max() > CHECK_TOLERANCE:
                 return None, f"the motion of '{obj.name}' could not be reproduced from its F-Curves"
-            worlds[obj.name] = fixed @ basis_matrices(obj, frames)
+            worlds[obj.name_full] = fixed @ basis_matrices(obj, frames)
         return cls(frames, worlds), None
 
     def world(self, obj, frame):
         """The 4x4 world matrix of ``obj`` at ``frame`` (one of the range's)."""
-        return self._worlds[obj.name][self._index[frame]]
+        return self._worlds[obj.name_full][self._index[frame]]

@@ -153,16 +153,16 @@ def _gram_inverse(Hs, tolerance):
     return np.array(inverse), top
 
 
-def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
+def _plain_step(H, error, q, dt, limits, settings, weights, feature_velocity):
     """The step of ``servo_step`` when it reduces to the main task, for one or two rows (one image
     point: nearly every frame of a bake), in plain Python arithmetic (a numpy call costs about as
     much as this whole function on arrays this small); None when the general path is needed.
 
     It is the same arithmetic as the general path takes there: q' = D (H D)^T ((H D)(H D)^T)^-1 r
     with r = -lambda e - (1 - lambda dt) ds/dt (the Gram path of ``servo_step``), returned only when
-    the general path would return it unchanged: the rows well conditioned (``_gram_inverse``'s test), no axis past its
-    activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY), and the step within the
-    limits and speed limits. Any other case, bad input included, goes to the general path (which
+    the general path would return it unchanged: the rows well conditioned (``_gram_inverse``'s
+    test), no axis past its activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY),
+    and the step within the limits and speed limits. Any other case, bad input included, goes to the general path (which
     explains bad input in plain words).
     """
     if not (isinstance(H, np.ndarray) and H.ndim == 2 and isinstance(q, np.ndarray) and isinstance(error, np.ndarray)):
@@ -176,8 +176,10 @@ def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
     if weights is None:
         scale = None
     else:
-        w = weights.tolist() if isinstance(weights, np.ndarray) else None
-        if w is None or len(w) != n or min(w) < 0.0 or not math.isfinite(sum(w)) or sum(w) == 0.0:
+        if not (isinstance(weights, np.ndarray) and weights.shape == (n,)):
+            return None
+        w = weights.tolist()
+        if min(w) < 0.0 or not math.isfinite(sum(w)) or sum(w) == 0.0:
             return None
         scale = [math.sqrt(x) for x in w]
         h = [[x * s for x, s in zip(row, scale)] for row in h]
@@ -190,16 +192,18 @@ def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
         rate = [r - keep * f for r, f in zip(rate, feature_velocity.tolist())]
     if rows == 1:
         (h0,) = h
-        g = math.fsum(x * x for x in h0)
-        if not g > 0.0:
+        g = sum(x * x for x in h0)
+        if not 0.0 < g < math.inf:
             return None
         y0 = rate[0] / g
         primary = [x * y0 for x in h0]
     else:
         h0, h1 = h
-        a = math.fsum(x * x for x in h0)
-        b = math.fsum(x * y for x, y in zip(h0, h1))
-        c = math.fsum(y * y for y in h1)
+        a = sum(x * x for x in h0)
+        b = sum(x * y for x, y in zip(h0, h1))
+        c = sum(y * y for y in h1)
+        if not math.isfinite(a + b + c):
+            return None
         largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
         det = a * c - b * b
         if not (largest > 0.0 and det > 0.0) or \
@@ -210,7 +214,7 @@ def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
         primary = [x * y0 + y * y1 for x, y in zip(h0, h1)]
     if scale is not None:
         primary = [p * s for p, s in zip(primary, scale)]
-    if not math.isfinite(math.fsum(primary) + math.fsum(q.tolist())):
+    if not math.isfinite(sum(primary) + sum(q.tolist())):
         return None
     low, high, inner_low, inner_high, speed = limits.as_lists(settings.rho, BOUND_MARGIN)
     method = settings.method
@@ -221,10 +225,18 @@ def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
             return None                     # critical at q + q' dt: the redundancy scheme brakes it
         if method == "GRADIENT" and (x > hi or x < lo):
             return None                     # past a threshold: the gradient of h_s is not zero
-        if (predicted - inner_lo) * (inner_hi - predicted) < 0.0 or abs(p) > top:
+        if predicted < inner_lo or predicted > inner_hi or abs(p) > top:
             return None                     # the final guarantee would change the step
     stopped = np.zeros(n, dtype=bool)
     return StepResult(np.array(primary), 1.0, rows, stopped, stopped.copy())
+
+
+def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
+    """``_plain_step``, or None (the general path) for any input it cannot take as it is."""
+    try:
+        return _plain_step(H, error, q, dt, limits, settings, weights, feature_velocity)
+    except (ArithmeticError, ValueError, TypeError):        # overflow, odd shapes: the general path explains
+        return None
 
 
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,

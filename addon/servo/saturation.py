@@ -51,7 +51,7 @@ def step_is_within_limits(q, velocity, limits, dt):
     inner_lower, inner_upper = limits.inner_bounds(BOUND_MARGIN)
     predicted = q + velocity * dt
     # ufunc reductions called directly (ndarray.all goes through a Python wrapper): every frame
-    return bool(_all((predicted - inner_lower) * (inner_upper - predicted) >= 0.0)
+    return bool(_all(predicted >= inner_lower) and _all(predicted <= inner_upper)
                 and _all(np.abs(velocity) <= limits.max_velocity))
 
 

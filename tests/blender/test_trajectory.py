@@ -183,3 +183,110 @@ def test_an_eye_camera_keyed_on_its_bone_takes_the_depsgraph_path(empty_scene):
     bake, values, errors = _bake_values(scene, armature, list(range(1, 61)))
     assert not bake.use_model and "camera" in bake.blocker, bake.blocker
     assert errors[0] > 0.05 and errors[-1] < 0.01
+
+
+def _path_curve(scene, name="Path"):
+    curve = bpy.data.curves.new(name, "CURVE")
+    spline = curve.splines.new("POLY")
+    spline.points.add(1)
+    spline.points[0].co, spline.points[1].co = (0, 0, 0, 1), (0.6, 0, 0, 1)
+    curve.use_path = True
+    curve.path_duration = 60
+    curve.eval_time = 0.0
+    curve.keyframe_insert("eval_time", frame=1)
+    curve.eval_time = 60.0
+    curve.keyframe_insert("eval_time", frame=60)
+    path = bpy.data.objects.new(name, curve)
+    scene.collection.objects.link(path)
+    return path
+
+
+@pytest.mark.parametrize("case", ["bone parent", "vertex parent", "path parent", "keyed rotation mode"])
+def test_parenting_and_keys_the_trajectory_cannot_follow_are_refused(empty_scene, case):
+    scene = empty_scene
+    ball = add_ball(scene, (0, -1, 1.5))
+    if case == "bone parent":
+        armature = bpy.data.objects.new("Arm", bpy.data.armatures.new("Arm"))
+        scene.collection.objects.link(armature)
+        bpy.context.view_layer.objects.active = armature
+        bpy.ops.object.mode_set(mode="EDIT")
+        bone = armature.data.edit_bones.new("b")
+        bone.head, bone.tail = (0, 0, 0), (0, 0, 1)
+        bpy.ops.object.mode_set(mode="OBJECT")
+        ball.parent, ball.parent_type, ball.parent_bone = armature, "BONE", "b"
+        expected = "bone"
+    elif case == "vertex parent":
+        plane = add_ball(scene, (0, 0, 0), name="Plane")
+        ball.parent, ball.parent_type, ball.parent_vertices[0] = plane, "VERTEX", 3
+        expected = "vertex"
+    elif case == "path parent":
+        ball.parent = _path_curve(scene)
+        expected = "path"
+    else:
+        _key(ball, "rotation_mode", 1, "XYZ")
+        _key(ball, "rotation_mode", 20, "ZYX")
+        expected = "rotation mode"
+    assert expected in (unsupported(ball) or ""), unsupported(ball)
+
+
+def test_a_rig_that_follows_a_path_changes_frame(empty_scene):
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    armature.parent = _path_curve(scene)
+    scene.frame_set(1)
+    bake, values, errors = _bake_values(scene, armature, list(range(1, 61)))
+    assert bake.trajectory is None and "path" in bake.frame_reason, bake.frame_reason
+    assert errors[-1] < 0.01
+
+
+def test_ik_that_moves_a_parent_of_the_chain_changes_frame(empty_scene):
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    anchor = bpy.data.objects.new("Anchor", None)
+    scene.collection.objects.link(anchor)
+    _key(anchor, "location", 1, (0.0, 0.0, 1.0))
+    _key(anchor, "location", 60, (0.3, 0.0, 1.0))
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.object.mode_set(mode="EDIT")
+    arm = armature.data.edit_bones.new("arm")          # a child of the hips, beside the chain
+    arm.head, arm.tail, arm.parent = (0.2, 0, 1.05), (0.4, 0, 1.05), armature.data.edit_bones["hips"]
+    bpy.ops.object.mode_set(mode="OBJECT")
+    ik = armature.pose.bones["arm"].constraints.new("IK")
+    ik.target, ik.chain_count = anchor, 2               # arm and hips: the hips carry the chain
+    scene.frame_set(1)
+    bake = Bake(scene, armature, 1, 60, bpy.context.evaluated_depsgraph_get)
+    bake.cancel()
+    assert bake.trajectory is None and "IK" in bake.frame_reason and "hips" in bake.frame_reason, bake.frame_reason
+
+
+def test_a_camera_moved_by_an_nla_strip_takes_the_depsgraph_path(empty_scene):
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    camera = armature.eye_servo.camera
+    _key(camera, "location", 1, (0.0, 0.0, 0.0))
+    _key(camera, "location", 60, (0.0, 0.02, 0.0))
+    action = camera.animation_data.action
+    camera.animation_data.nla_tracks.new().strips.new("move", 1, action)
+    camera.animation_data.action = None
+    scene.frame_set(1)
+    bake = Bake(scene, armature, 1, 60, bpy.context.evaluated_depsgraph_get)
+    bake.cancel()
+    assert not bake.use_model and "camera" in bake.blocker, bake.blocker
+
+
+def test_a_motion_the_rules_miss_is_caught_by_the_depsgraph_check(empty_scene, monkeypatch):
+    # the last guard: Blender's evaluation at the middle and last frames must agree with the trajectory
+    import addon.rig.trajectory as trajectory_module
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    anchor = bpy.data.objects.new("Anchor", None)
+    scene.collection.objects.link(anchor)
+    _key(anchor, "location", 1, (0.0, 0.0, 0.0))
+    _key(anchor, "location", 60, (0.0, 0.0, 0.3))
+    ball.constraints.new("CHILD_OF").target = anchor
+    monkeypatch.setattr(trajectory_module, "unsupported", lambda obj: None)      # pretend the rules missed it
+    scene.frame_set(1)
+    bake = Bake(scene, armature, 1, 60, bpy.context.evaluated_depsgraph_get)
+    bake.cancel()
+    assert bake.trajectory is None and "otherwise than its F-Curves say" in bake.frame_reason, bake.frame_reason
+    assert scene.frame_current == 1
