@@ -193,7 +193,8 @@ class Bake:
         if self.trajectory is not None:
             trajectory = self.trajectory
             world_of = lambda obj: trajectory.world(obj, frame)      # noqa: E731
-        depsgraph = self.depsgraph_of()
+        # without frame changes the servo reads nothing from the depsgraph after the first frame
+        depsgraph = self.depsgraph_of() if world_of is None or self.position == 0 else None
         base = self.session.read_state() if self.layer else None      # the base motion's pose here
         if self.state is None:                                         # the first frame only measures
             state = base.copy() if self.layer else self.session.read_state()
