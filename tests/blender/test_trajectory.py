@@ -117,6 +117,15 @@ def _moving_ball_rig(scene):
     return armature, ball
 
 
+def _moving_empty(scene, start, end):
+    """An empty keyed from ``start`` at frame 1 to ``end`` at frame 60."""
+    anchor = bpy.data.objects.new("Anchor", None)
+    scene.collection.objects.link(anchor)
+    _key(anchor, "location", 1, start)
+    _key(anchor, "location", 60, end)
+    return anchor
+
+
 def _idle_handler(scene, depsgraph=None):
     pass
 
@@ -147,10 +156,7 @@ def test_the_bake_changes_frame_when_the_motion_needs_it_and_still_servoes(empty
     scene = empty_scene
     armature, ball = _moving_ball_rig(scene)
     if case == "target constraint":
-        anchor = bpy.data.objects.new("Anchor", None)
-        scene.collection.objects.link(anchor)
-        _key(anchor, "location", 1, (0.0, 0.0, 0.0))
-        _key(anchor, "location", 60, (0.0, 0.0, 0.3))
+        anchor = _moving_empty(scene, (0.0, 0.0, 0.0), (0.0, 0.0, 0.3))
         constraint = ball.constraints.new("CHILD_OF")
         constraint.target = anchor
         expected = "constraints"
@@ -172,13 +178,18 @@ def test_the_bake_changes_frame_when_the_motion_needs_it_and_still_servoes(empty
     assert errors[0] > 0.05 and errors[-1] < 0.01
 
 
-def test_an_eye_camera_keyed_on_its_bone_takes_the_depsgraph_path(empty_scene):
+@pytest.mark.parametrize("how", ["action", "NLA strip"])
+def test_an_eye_camera_keyed_on_its_bone_takes_the_depsgraph_path(empty_scene, how):
     # the own kinematics keep the camera's offset from the eye bone fixed: a keyed camera must not use them
     scene = empty_scene
     armature, ball = _moving_ball_rig(scene)
     camera = armature.eye_servo.camera
     _key(camera, "location", 1, (0.0, 0.0, 0.0))
     _key(camera, "location", 60, (0.0, 0.02, 0.0))
+    if how == "NLA strip":
+        action = camera.animation_data.action
+        camera.animation_data.nla_tracks.new().strips.new("move", 1, action)
+        camera.animation_data.action = None
     scene.frame_set(1)
     bake, values, errors = _bake_values(scene, armature, list(range(1, 61)))
     assert not bake.use_model and "camera" in bake.blocker, bake.blocker
@@ -242,10 +253,7 @@ def test_a_rig_that_follows_a_path_changes_frame(empty_scene):
 def test_ik_that_moves_a_parent_of_the_chain_changes_frame(empty_scene):
     scene = empty_scene
     armature, ball = _moving_ball_rig(scene)
-    anchor = bpy.data.objects.new("Anchor", None)
-    scene.collection.objects.link(anchor)
-    _key(anchor, "location", 1, (0.0, 0.0, 1.0))
-    _key(anchor, "location", 60, (0.3, 0.0, 1.0))
+    anchor = _moving_empty(scene, (0.0, 0.0, 1.0), (0.3, 0.0, 1.0))
     bpy.context.view_layer.objects.active = armature
     bpy.ops.object.mode_set(mode="EDIT")
     arm = armature.data.edit_bones.new("arm")          # a child of the hips, beside the chain
@@ -259,30 +267,12 @@ def test_ik_that_moves_a_parent_of_the_chain_changes_frame(empty_scene):
     assert bake.trajectory is None and "IK" in bake.frame_reason and "hips" in bake.frame_reason, bake.frame_reason
 
 
-def test_a_camera_moved_by_an_nla_strip_takes_the_depsgraph_path(empty_scene):
-    scene = empty_scene
-    armature, ball = _moving_ball_rig(scene)
-    camera = armature.eye_servo.camera
-    _key(camera, "location", 1, (0.0, 0.0, 0.0))
-    _key(camera, "location", 60, (0.0, 0.02, 0.0))
-    action = camera.animation_data.action
-    camera.animation_data.nla_tracks.new().strips.new("move", 1, action)
-    camera.animation_data.action = None
-    scene.frame_set(1)
-    bake = Bake(scene, armature, 1, 60, bpy.context.evaluated_depsgraph_get)
-    bake.cancel()
-    assert not bake.use_model and "camera" in bake.blocker, bake.blocker
-
-
 def test_a_motion_the_rules_miss_is_caught_by_the_depsgraph_check(empty_scene, monkeypatch):
     # the last guard: Blender's evaluation at the middle and last frames must agree with the trajectory
     import addon.rig.trajectory as trajectory_module
     scene = empty_scene
     armature, ball = _moving_ball_rig(scene)
-    anchor = bpy.data.objects.new("Anchor", None)
-    scene.collection.objects.link(anchor)
-    _key(anchor, "location", 1, (0.0, 0.0, 0.0))
-    _key(anchor, "location", 60, (0.0, 0.0, 0.3))
+    anchor = _moving_empty(scene, (0.0, 0.0, 0.0), (0.0, 0.0, 0.3))
     ball.constraints.new("CHILD_OF").target = anchor
     monkeypatch.setattr(trajectory_module, "unsupported", lambda obj: None)      # pretend the rules missed it
     scene.frame_set(1)
