@@ -187,14 +187,16 @@ class Bake:
         offsets integrated so far, and the moving-target estimate sees only the offsets.
         """
         frame = self.frames[self.position]
-        world_of = None
-        if self.trajectory is None or self.position == 0:
+        # without a trajectory every frame is changed to; with one only the first (the servo then
+        # reads nothing from the depsgraph: the targets come from the trajectory, the root is fixed)
+        changes_frame = self.trajectory is None or self.position == 0
+        if changes_frame:
             self.scene.frame_set(frame)
+        depsgraph = self.depsgraph_of() if changes_frame else None
+        world_of = None
         if self.trajectory is not None:
             trajectory = self.trajectory
             world_of = lambda obj: trajectory.world(obj, frame)      # noqa: E731
-        # without frame changes the servo reads nothing from the depsgraph after the first frame
-        depsgraph = self.depsgraph_of() if world_of is None or self.position == 0 else None
         base = self.session.read_state() if self.layer else None      # the base motion's pose here
         if self.state is None:                                         # the first frame only measures
             state = base.copy() if self.layer else self.session.read_state()

@@ -20,7 +20,6 @@ import numpy as np
 from mathutils import Euler, Matrix, Vector
 
 from ..servo import BLENDER_TO_CAMERA, camera_jacobian
-from ..servo.kinematics import camera_twist_jacobian
 
 UNIT = np.eye(3)
 AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
@@ -51,14 +50,6 @@ def camera_frame(camera_world):
     matrix = np.asarray(camera_world, dtype=float)
     rotation = matrix[:3, :3] / np.linalg.norm(matrix[:3, :3], axis=0)
     return rotation @ BLENDER_TO_CAMERA, matrix[:3, 3].copy()
-
-
-def basis_matrix(rotation, location, scale):
-    """4x4 T(location) R S."""
-    basis = np.eye(4)
-    basis[:3, :3] = rotation * np.asarray(scale)[None, :]
-    basis[:3, 3] = location
-    return basis
 
 
 def basis_inverse(rotation, location, scale):
@@ -141,7 +132,6 @@ class ChainModel:
         eye_world = np.asarray(armature_world, dtype=float) @ np.asarray(pose_matrices[-1], dtype=float)
         self.camera_offset = np.linalg.inv(eye_world) @ np.asarray(camera_world, dtype=float)
         self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
-        self.prismatic = np.array([d.kind == "LOCATION" for d in chain.dofs])
         self.armature_world = self.parent_matrix = None
         self._prepare()
         self.update_root(armature_world, parent_matrix)

@@ -21,7 +21,7 @@ from .keys import fcurves_of
 from .kinematics import ChainModel, chain_jacobian
 from .pose import ChainState
 from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
-from .trajectory import TRANSFORM_PATHS, unsupported
+from .trajectory import TRANSFORM_PATHS, animation_reason, unsupported
 
 
 class StepOutcome(NamedTuple):
@@ -92,12 +92,9 @@ def _animated_paths(armature):
 
 def camera_moves(camera):
     """True when the eye camera's own transform is animated (its action, NLA strips or drivers)."""
-    anim = camera.animation_data
-    if anim is None:
+    if camera.animation_data is None:
         return False
-    if len(anim.drivers) or any(len(track.strips) and not track.mute for track in anim.nla_tracks):
-        return True
-    return any(f.data_path in TRANSFORM_PATHS for f in fcurves_of(camera) or ())
+    return animation_reason(camera) is not None or any(f.data_path in TRANSFORM_PATHS for f in fcurves_of(camera) or ())
 
 
 def _ik_reach(armature, names):

@@ -66,11 +66,6 @@ class SphereCache:
             found = self._spheres[key] = (centre, radius)
         return found
 
-    def world_sphere(self, obj, world):
-        centre, radius = self.local_sphere(obj)
-        scale = float(np.max(np.linalg.norm(world[:3, :3], axis=0)))
-        return world[:3, :3] @ centre + world[:3, 3], radius * scale
-
 
 class TargetPrimitive(NamedTuple):
     """One enabled target as read from the scene (world space), before any camera is applied."""
@@ -97,7 +92,7 @@ class TargetReader:
     """
 
     def __init__(self, settings, intrinsics, spheres):
-        self.entries = []                   # (target's object, kind, local points or None, template)
+        self.entries = []                   # (target's object, local points or None, primitive without points)
         for index, target in enumerate(settings.targets):
             if not target.enabled or target.weight <= 0.0:
                 continue

@@ -50,7 +50,9 @@ def foreign_frame_handlers():
     return [getattr(h, "__name__", repr(h)) for items in lists for h in items if not _is_own(h)]
 
 
-def _animation_reason(obj):
+def animation_reason(obj):
+    """Why ``obj``'s animation is more than its own action at full influence (drivers, NLA strips,
+    a blended action), or None."""
     anim = obj.animation_data
     if anim is None:
         return None
@@ -84,7 +86,7 @@ def _is_static(obj, seen):
         seen.add(obj.name_full)
         if any(not c.mute for c in obj.constraints):
             return False
-        if obj.rigid_body is not None or _animation_reason(obj) or _parent_reason(obj):
+        if obj.rigid_body is not None or animation_reason(obj) or _parent_reason(obj):
             return False
         if any(f.data_path in TRANSFORM_PATHS for f in fcurves_of(obj) or ()):
             return False
@@ -98,7 +100,7 @@ def unsupported(obj):
         return f"'{obj.name}' has constraints"
     if obj.rigid_body is not None:
         return f"'{obj.name}' is a rigid body"
-    reason = _animation_reason(obj) or _parent_reason(obj)
+    reason = animation_reason(obj) or _parent_reason(obj)
     if reason:
         return reason if reason.startswith("'") else f"'{obj.name}' {reason}"
     if any(f.data_path == "rotation_mode" for f in fcurves_of(obj) or ()):
