@@ -32,10 +32,12 @@ ACTIVE_PROPERTY = "eye_servo_active"
 class Bake:
     """A bake in progress: ``advance`` until ``done``, then ``finish`` (or ``cancel``).
 
-    ``exact`` takes the depsgraph path even where the chain's own kinematics would do.
+    ``exact`` takes the depsgraph path even where the chain's own kinematics would do;
+    ``point_loop`` False keeps a one-point bake off its plain-arithmetic loop (``point_servo.py``).
     """
 
-    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False, layer=False):
+    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False, layer=False,
+                 point_loop=True):
         if frame_end < frame_start:
             raise RigError(f"the bake range is empty (start {frame_start} is after end {frame_end})")
         self.scene = scene
@@ -83,6 +85,10 @@ class Bake:
             from .layer import gaze_muted
             self._unmute = gaze_muted(armature)      # the bake reads the base motion alone
             self._unmute.__enter__()
+        self.point_servo = None        # the one-point loop (point_servo.py), when it applies
+        if point_loop and self.trajectory is not None and self.perception is None:
+            from .point_servo import PointServo
+            self.point_servo = PointServo.make(self.session, self.trajectory, self.frames)
         baking.add(armature.as_pointer())            # the live handler keeps off this rig meanwhile
 
     def _plan_without_frame_changes(self, depsgraph):
@@ -186,6 +192,13 @@ class Bake:
         Over a base motion (``layer``) the pose is the base pose of this frame plus the
         offsets integrated so far, and the moving-target estimate sees only the offsets.
         """
+        if self.point_servo is not None and self.state is not None:
+            eulers, location, error = self.point_servo.advance(self.position, self.dt)
+            self.errors.append(error)
+            self.eulers.append(eulers)
+            self.locations.append(location)
+            self.position += 1
+            return
         frame = self.frames[self.position]
         # without a trajectory every frame is changed to; with one only the first (the servo then
         # reads nothing from the depsgraph: the targets come from the trajectory, the root is fixed)
@@ -225,6 +238,8 @@ class Bake:
         self.state = state
         self._record(state)
         self.position += 1
+        if self.point_servo is not None:
+            self.point_servo.start(state)          # the next frames run on the one-point loop
 
     def _record(self, state):
         if self.prior is None:
@@ -275,6 +290,8 @@ class Bake:
 
     def _finish(self):
         frames = np.array(self.frames[:self.position], dtype=float)
+        if self.point_servo is not None and self.position > 1:
+            self.state = self.point_servo.chain_state()
         if self.layer:
             self._finish_layered(frames)
             return

@@ -302,21 +302,24 @@ def _is_added_default(name, values):
     return default is not None and bool(np.all(values == _enum_value(name, default)))
 
 
-def _write_points(fcurve, arrays, count, kept_rows=None, kept_handles=None):
+def _write_points(fcurve, arrays, count, kept_rows=None, kept_handles=None, written=None):
     """Make ``fcurve``'s keys exactly ``arrays`` (``count`` keys, sorted by frame).
 
     ``fcurve.update()`` then sorts and recomputes automatic handles; the handles of the
     rows ``kept_rows`` (keys that were there before) are put back to ``kept_handles``
-    afterwards so they stay bit for bit as they were.
+    afterwards so they stay bit for bit as they were. ``written``: the attributes that differ
+    from what ``keyframe_points.add`` gives (found here when not given), for keys all new.
     """
     points = fcurve.keyframe_points
     points.clear()
     if count:
         points.add(count)
-        fresh = kept_rows is None or not len(kept_rows)
-        for name, _, _ in KEY_ATTRIBUTES:
-            if fresh and _is_added_default(name, arrays[name]):
-                continue
+        if kept_rows is None or not len(kept_rows):
+            if written is None:
+                written = [name for name, _, _ in KEY_ATTRIBUTES if not _is_added_default(name, arrays[name])]
+        else:
+            written = [name for name, _, _ in KEY_ATTRIBUTES]
+        for name in written:
             points.foreach_set(name, arrays[name])
     fcurve.update()
     if count and kept_rows is not None and len(kept_rows):
@@ -374,7 +377,8 @@ _NEW_KEY_CACHE = {}
 
 
 def _new_key_constants(count, type_value, interpolation_value):
-    """Read-only arrays of the constant attributes of ``count`` new keys (cached)."""
+    """(read-only arrays of the constant attributes of ``count`` new keys, the attributes a curve of
+    only such keys writes), cached."""
     key = (count, type_value, interpolation_value)
     constants = _NEW_KEY_CACHE.get(key)
     if constants is None:
@@ -388,7 +392,11 @@ def _new_key_constants(count, type_value, interpolation_value):
             constants[name] = np.full(count, default, _DTYPES[name])
         for array in constants.values():
             array.flags.writeable = False
-        _NEW_KEY_CACHE[key] = constants
+        # what a curve of only these keys must write after ``keyframe_points.add``: co, and the
+        # constants that are not what ``add`` gives
+        written = ["co"] + [name for name, _, _ in KEY_ATTRIBUTES
+                            if name in constants and not _is_added_default(name, constants[name])]
+        constants = _NEW_KEY_CACHE[key] = (constants, written)
     return constants
 
 
@@ -430,7 +438,8 @@ def replace_keys(id_block, data_path, index, frames, values, group_name=None,
     count = len(frames)
     co = np.empty(2 * count, dtype=np.float32)
     co[0::2], co[1::2] = frames, values
-    new = dict(_new_key_constants(count, type_value, interpolation_value))
+    constants, written = _new_key_constants(count, type_value, interpolation_value)
+    new = dict(constants)
     new.update(co=co, handle_left=co, handle_right=co)         # handles: set by update()
 
     points = fcurve.keyframe_points
@@ -443,7 +452,7 @@ def replace_keys(id_block, data_path, index, frames, values, group_name=None,
         if keep.any():
             _rewrite(fcurve, _read_points(points), keep, new, count)
             return fcurve
-    _write_points(fcurve, new, count)
+    _write_points(fcurve, new, count, written=written)
     return fcurve
 
 

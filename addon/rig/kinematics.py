@@ -155,6 +155,7 @@ class ChainModel:
             return                       # the same root: the last pose computed stays valid
         self.armature_world, self.parent_matrix = armature_world, parent_matrix
         self._world = Matrix(self.armature_world.tolist())
+        self._world_linear = self._world.to_3x3()
         self._parent = Matrix(self.parent_matrix.tolist())
         self._last = None
 
@@ -172,28 +173,69 @@ class ChainModel:
                 self._plan.append((dof.bone, order.index("XYZ"[dof.axis]), -1))
             else:
                 self._plan.append((dof.bone, -1, dof.axis))
+        # ``point_motion``'s: each DoF marked when it is the first of a run of DoF of its bone (then
+        # the bone's axes are computed), and each bone's order letters with the indices of its angles
+        self._point_plan = [(bone, stage, axis, stage >= 0 and (i == 0 or self._plan[i - 1][0] != bone or
+                                                                self._plan[i - 1][1] < 0))
+                            for i, (bone, stage, axis) in enumerate(self._plan)]
+        self._orders = [(*order, _LETTER[order[1]], _LETTER[order[2]]) for order in self.chain.orders]
 
     def _forward(self, state):
-        """(pose matrices, frames P before each basis, Euler objects) of the bones, armature space,
-        as mathutils matrices. The last result is kept (the bake measures a pose, then servoes
-        from it next frame)."""
-        key = state.key()
+        """``_forward_values`` for ``state``."""
+        return self._forward_values(state.euler.tolist(), state.location.tolist() if self.moves_root else None)
+
+    def _forward_values(self, eulers, location):
+        """(pose matrices, frames P before each basis, Euler objects, ``_camera``) of the bones,
+        armature space, as mathutils matrices, for the Euler angles ``eulers`` (bones lists of 3, q order) and the
+        root's ``location`` (used when the root translates). The last result is kept (the bake
+        measures a pose, then servoes from it next frame): the lists must not change afterwards."""
+        key = (eulers, location)
         if self._last is not None and self._last[0] == key:
             return self._last[1]
         matrix = self._parent
-        matrices, frames, eulers = [], [], []
+        matrices, frames, angles = [], [], []
         orders = self.chain.orders
-        for index, angles in enumerate(state.euler.tolist()):
+        for index, values in enumerate(eulers):
             frame = matrix @ self._rest[index]
-            euler = Euler(angles, orders[index])
-            location = Vector(state.location) if index == 0 and self.moves_root else self._locations[index]
-            matrix = frame @ Matrix.LocRotScale(location, euler, self._scale_vectors[index])
+            euler = Euler(values, orders[index])
+            location_now = Vector(location) if index == 0 and self.moves_root else self._locations[index]
+            matrix = frame @ Matrix.LocRotScale(location_now, euler, self._scale_vectors[index])
             matrices.append(matrix)
             frames.append(frame)
-            eulers.append(euler)
-        result = (matrices, frames, eulers)
+            angles.append(euler)
+        result = (matrices, frames, angles, self._camera(matrices))
         self._last = (key, result)
         return result
+
+    def camera_point(self, eulers, location, point):
+        """The world ``point`` in the eye camera's frame (core convention) for the pose (eulers, location)."""
+        *_, origin, to_camera = self._forward_values(eulers, location)[3]
+        return (to_camera @ (Vector(point) - origin))[:]
+
+    def point_motion(self, eulers, location, point):
+        """(X, motions) for the pose (eulers, location): the world ``point`` in the eye camera's
+        frame, and per DoF the point's velocity there (a 3-tuple) when the DoF moves at unit speed.
+
+        A revolute DoF of world axis a through the bone's head p moves the camera, so the fixed
+        point moves in the camera frame by (P - p) x a (that is -v - w x X for the joint's
+        camera twist (v, w), the J column of ``jacobian``); the root's translation t by -t.
+        ``servo.features.point_rows`` turns them into the point's rows of H = L J.
+        """
+        matrices, frames, angles, (*_, origin, to_camera) = self._forward_values(eulers, location)
+        target = Vector(point)
+        world = self._world
+        to_camera_linear = to_camera @ self._world_linear
+        motions = []
+        axes = lever = None
+        for bone, stage, location_axis, first_of_bone in self._point_plan:
+            if stage >= 0:
+                if first_of_bone:
+                    axes = self._euler_axes(to_camera_linear @ frames[bone].to_3x3(), angles[bone], bone)
+                    lever = to_camera @ (target - world @ matrices[bone].translation)
+                motions.append(lever.cross(axes[stage])[:])
+            else:
+                motions.append((-(to_camera_linear @ frames[0].to_3x3()).col[location_axis])[:])
+        return (to_camera @ (target - origin))[:], motions
 
     def pose_matrices(self, state):
         """Armature-space matrices of the chain bones for ``state`` (bones, 4, 4)."""
@@ -203,32 +245,31 @@ class ChainModel:
         return self.armature_world @ pose_matrices[-1] @ self.camera_offset
 
     def _camera(self, matrices):
-        """(x, y, z, origin) of the eye camera in the core's convention (x right, y down, z forward), world."""
+        """(x, y, z, origin, world -> camera rotation) of the eye camera in the core's convention
+        (x right, y down, z forward), world; the rotation's rows are x, y, z."""
         camera = self._world @ matrices[-1] @ self._offset
         columns = camera.to_3x3().col
-        return columns[0].normalized(), -columns[1].normalized(), -columns[2].normalized(), camera.translation
+        x, y, z = columns[0].normalized(), -columns[1].normalized(), -columns[2].normalized()
+        return x, y, z, camera.translation, Matrix((x, y, z))
 
     def camera_pose(self, state):
         """(R_wc, origin) of the eye camera for ``state``."""
-        x, y, z, origin = self._camera(self._forward(state)[0])
+        x, y, z, origin, _ = self._forward(state)[3]
         return np.array((x, y, z)).T, np.array(origin)
 
     def jacobian(self, state):
         """(J, R_wc, origin, None) for ``state``: the camera twist's columns (camera frame)
         of every DoF, a revolute joint about its Euler axis or the root's translation."""
-        matrices, frames, eulers = self._forward(state)
-        x, y, z, origin = self._camera(matrices)
-        to_camera = Matrix((x, y, z))                     # rows: the camera axes, world -> camera
+        matrices, frames, eulers, (_, _, _, origin, to_camera) = self._forward(state)
         world = self._world
-        linear_world = world.to_3x3()
+        linear_world = self._world_linear
         columns = []
         bone_axes, levers = {}, {}
         for bone, stage, location_axis in self._plan:
             if stage >= 0:
                 axes = bone_axes.get(bone)
                 if axes is None:
-                    axes = bone_axes[bone] = self._euler_axes(linear_world @ frames[bone].to_3x3(), eulers[bone],
-                                                              self.chain.orders[bone])
+                    axes = bone_axes[bone] = self._euler_axes(linear_world @ frames[bone].to_3x3(), eulers[bone], bone)
                     levers[bone] = origin - world @ matrices[bone].translation
                 axis = axes[stage]
                 columns.append((*(to_camera @ axis.cross(levers[bone])), *(to_camera @ axis)))
@@ -238,13 +279,13 @@ class ChainModel:
         J = np.array(columns).T
         return J, np.array(to_camera).T, np.array(origin), None
 
-    @staticmethod
-    def _euler_axes(frame, euler, order):
-        """World unit axes of the Euler angles of stages first, second, third (R = R3 R2 R1):
-        the third's is its own axis, the second's turned by R3, the first's by R3 R2."""
-        first, second, third = order
-        outer = Matrix.Rotation(euler[_LETTER[third]], 3, third)
-        middle = outer @ Matrix.Rotation(euler[_LETTER[second]], 3, second)
+    def _euler_axes(self, frame, euler, bone):
+        """Unit axes of ``bone``'s Euler angles of stages first, second, third (R = R3 R2 R1) in the
+        frame whose rotation from the bone's P is ``frame``: the third's is its own axis, the
+        second's turned by R3, the first's by R3 R2."""
+        first, second, third, second_index, third_index = self._orders[bone]
+        outer = Matrix.Rotation(euler[third_index], 3, third)
+        middle = outer @ Matrix.Rotation(euler[second_index], 3, second)
         return ((frame @ (middle @ _UNIT[first])).normalized(), (frame @ (outer @ _UNIT[second])).normalized(),
                 (frame @ _UNIT[third]).normalized())
 

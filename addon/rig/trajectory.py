@@ -204,3 +204,7 @@ class Trajectory:
     def world(self, obj, frame):
         """The 4x4 world matrix of ``obj`` at ``frame`` (one of the range's)."""
         return self._worlds[obj.name_full][self._index[frame]]
+
+    def origins(self, obj):
+        """(frames, 3) world positions of ``obj``'s origin over the range."""
+        return self._worlds[obj.name_full][:, :3, 3]

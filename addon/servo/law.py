@@ -24,13 +24,15 @@ joint of weight 0 does not move at all.
 
 Speed: one or two independent rows (an image point) are solved by the closed-form inverse
 of the Gram matrix instead of the SVD (``_gram_inverse``), and when such a step is only the main task (nothing
-braked, nothing held at a limit) it is computed in plain Python arithmetic (``_small_step``),
-about three times faster than numpy calls on arrays this small. Both give the general
+braked, nothing held at a limit) it is computed in plain Python arithmetic (``plain_main_step``, also called directly on
+lists by the bake's one-point loop), about three times faster than numpy calls on arrays
+this small. Both give the general
 path's result (tests/servo/test_law_paths.py).
 """
 
 import math
 from dataclasses import dataclass
+from operator import mul as _mul
 from typing import NamedTuple
 
 import numpy as np
@@ -153,55 +155,73 @@ def _gram_inverse(Hs, tolerance):
     return np.array(inverse), top
 
 
-def _plain_step(H, error, q, dt, limits, settings, weights, feature_velocity):
-    """The step of ``servo_step`` when it reduces to the main task, for one or two rows (one image
-    point: nearly every frame of a bake), in plain Python arithmetic (a numpy call costs about as
-    much as this whole function on arrays this small); None when the general path is needed.
+def plain_weights(weights, n):
+    """(usable, the per-joint ``weights`` as a list or None) for ``plain_main_step``: usable False
+    when they are not n non-negative finite numbers with a positive sum (the general path
+    explains why)."""
+    if weights is None:
+        return True, None
+    if not (isinstance(weights, np.ndarray) and weights.shape == (n,)):
+        return False, None
+    w = weights.tolist()
+    if min(w) < 0.0 or not math.isfinite(sum(w)) or sum(w) == 0.0:
+        return False, None
+    return True, w
+
+
+def plain_main_step(rows, error, q, dt, limits, settings, weights=None, feature_velocity=None):
+    """``_plain_main_step``, or None (the general path) for any input it cannot take as it is."""
+    try:
+        return _plain_main_step(rows, error, q, dt, limits, settings, weights, feature_velocity)
+    except (ArithmeticError, ValueError, TypeError):        # overflow, odd shapes: the general path explains
+        return None
+
+
+def _plain_main_step(rows, error, q, dt, limits, settings, weights, feature_velocity):
+    """q' (a list) of ``servo_step`` when it reduces to the main task, for one or two rows of H
+    (one image point: nearly every frame of a bake), all given as Python lists, in plain Python
+    arithmetic (a numpy call costs about as much as this whole function on arrays this small);
+    None when the general path is needed.
 
     It is the same arithmetic as the general path takes there: q' = D (H D)^T ((H D)(H D)^T)^-1 r
     with r = -lambda e - (1 - lambda dt) ds/dt (the Gram path of ``servo_step``), returned only when
     the general path would return it unchanged: the rows well conditioned (``_gram_inverse``'s
     test), no axis past its activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY),
-    and the step within the limits and speed limits. Any other case, bad input included, goes to the general path (which
-    explains bad input in plain words).
+    and the step within the limits and speed limits. ``weights``: the joint weights w = D^2
+    (``plain_weights``), so that q' = W H^T (H W H^T)^-1 r. Any other case, bad input included,
+    goes to the general path (which explains bad input in plain words).
     """
-    if not (isinstance(H, np.ndarray) and H.ndim == 2 and isinstance(q, np.ndarray) and isinstance(error, np.ndarray)):
-        return None
-    rows, n = H.shape
-    if not (1 <= rows <= 2 and rows < n and q.shape == (n,) and error.shape == (rows,) and limits.size == n):
+    count, n = len(rows), len(q)
+    if not (1 <= count <= 2 and count < n and len(error) == count and limits.size == n):
         return None
     if not (isinstance(dt, float) and dt > 0.0 and math.isfinite(dt)):
         return None
-    h = H.tolist()
-    if weights is None:
-        scale = None
-    else:
-        if not (isinstance(weights, np.ndarray) and weights.shape == (n,)):
-            return None
-        w = weights.tolist()
-        if min(w) < 0.0 or not math.isfinite(sum(w)) or sum(w) == 0.0:
-            return None
-        scale = [math.sqrt(x) for x in w]
-        h = [[x * s for x, s in zip(row, scale)] for row in h]
     gain = settings.gain
-    rate = [-gain * e for e in error.tolist()]
+    rate = [-gain * e for e in error]
     if feature_velocity is not None:
-        if not (isinstance(feature_velocity, np.ndarray) and feature_velocity.shape == (rows,)):
+        if len(feature_velocity) != count:
             return None
         keep = 1.0 - gain * dt
-        rate = [r - keep * f for r, f in zip(rate, feature_velocity.tolist())]
-    if rows == 1:
-        (h0,) = h
-        g = sum(x * x for x in h0)
+        rate = [r - keep * f for r, f in zip(rate, feature_velocity)]
+    if count == 1:
+        (h0,) = rows
+        if len(h0) != n:
+            return None
+        wh0 = h0 if weights is None else list(map(_mul, weights, h0))
+        g = sum(map(_mul, wh0, h0))
         if not 0.0 < g < math.inf:
             return None
         y0 = rate[0] / g
-        primary = [x * y0 for x in h0]
+        primary = [x * y0 for x in wh0]
     else:
-        h0, h1 = h
-        a = sum(x * x for x in h0)
-        b = sum(x * y for x, y in zip(h0, h1))
-        c = sum(y * y for y in h1)
+        h0, h1 = rows
+        if not len(h0) == len(h1) == n:
+            return None
+        wh0 = h0 if weights is None else list(map(_mul, weights, h0))
+        wh1 = h1 if weights is None else list(map(_mul, weights, h1))
+        a = sum(map(_mul, wh0, h0))             # H W H^T
+        b = sum(map(_mul, wh0, h1))
+        c = sum(map(_mul, wh1, h1))
         if not math.isfinite(a + b + c):
             return None
         largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
@@ -211,22 +231,45 @@ def _plain_step(H, error, q, dt, limits, settings, weights, feature_velocity):
             return None
         y0 = (c * rate[0] - b * rate[1]) / det
         y1 = (a * rate[1] - b * rate[0]) / det
-        primary = [x * y0 + y * y1 for x, y in zip(h0, h1)]
-    if scale is not None:
-        primary = [p * s for p, s in zip(primary, scale)]
-    if not math.isfinite(sum(primary) + sum(q.tolist())):
+        primary = [x * y0 + y * y1 for x, y in zip(wh0, wh1)]
+    if not math.isfinite(sum(primary) + sum(q)):
         return None
-    low, high, inner_low, inner_high, speed = limits.as_lists(settings.rho, BOUND_MARGIN)
     method = settings.method
-    for p, x, lo, hi, inner_lo, inner_hi, top in zip(primary, q.tolist(), low, high, inner_low, inner_high, speed):
+    redundancy, gradient = method == "REDUNDANCY", method == "GRADIENT"
+    for p, x, (lo, hi, inner_lo, inner_hi, top) in zip(primary, q, limits.as_rows(settings.rho, BOUND_MARGIN)):
         step = p * dt
-        predicted = x + step
-        if method == "REDUNDANCY" and (step > max(hi - x, 0.0) or step < min(lo - x, 0.0)):
-            return None                     # critical at q + q' dt: the redundancy scheme brakes it
-        if method == "GRADIENT" and (x > hi or x < lo):
+        if redundancy:                      # critical at q + q' dt: the redundancy scheme brakes it
+            room = hi - x                   # (max(room, 0) and min(room, 0), written out)
+            if step > (0.0 if 0.0 > room else room):
+                return None
+            room = lo - x
+            if step < (0.0 if 0.0 < room else room):
+                return None
+        elif gradient and (x > hi or x < lo):
             return None                     # past a threshold: the gradient of h_s is not zero
-        if predicted < inner_lo or predicted > inner_hi or abs(p) > top:
+        predicted = x + step
+        if predicted < inner_lo or predicted > inner_hi or p > top or -p > top:
             return None                     # the final guarantee would change the step
+    return primary
+
+
+def _plain_step(H, error, q, dt, limits, settings, weights, feature_velocity):
+    """``plain_main_step`` on the general path's numpy inputs: a StepResult, or None."""
+    if not (isinstance(H, np.ndarray) and H.ndim == 2 and isinstance(q, np.ndarray) and isinstance(error, np.ndarray)):
+        return None
+    rows, n = H.shape
+    if not (q.shape == (n,) and error.shape == (rows,)):
+        return None
+    usable, weights = plain_weights(weights, n)
+    if not usable:
+        return None
+    if feature_velocity is not None:
+        if not (isinstance(feature_velocity, np.ndarray) and feature_velocity.shape == (rows,)):
+            return None
+        feature_velocity = feature_velocity.tolist()
+    primary = plain_main_step(H.tolist(), error.tolist(), q.tolist(), dt, limits, settings, weights, feature_velocity)
+    if primary is None:
+        return None
     stopped = np.zeros(n, dtype=bool)
     return StepResult(np.array(primary), 1.0, rows, stopped, stopped.copy())
 

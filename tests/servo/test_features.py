@@ -175,3 +175,42 @@ def test_cylinder_limbs_are_tangent_to_the_cylinder():
 def test_degenerate_primitives_raise(make):
     with pytest.raises(ServoError):
         make()
+
+
+def test_the_plain_point_rows_are_l_times_j():
+    # eq. 4: H = L J, with the point's motion per joint -v - w x X for the joint's camera twist (v, w)
+    from addon.servo.features import point_rows
+    rng = np.random.default_rng(3)
+    for _ in range(TRIALS):
+        X = random_visible_point(rng)
+        J = rng.normal(size=(6, 7))
+        motions = [tuple(-J[:3, i] - np.cross(J[3:, i], X)) for i in range(7)]
+        x, y, row_x, row_y = point_rows(tuple(X), motions)
+        feature = point_feature(X)
+        np.testing.assert_allclose((x, y), feature.value, rtol=1e-12)
+        np.testing.assert_allclose(np.array([row_x, row_y]), feature.interaction @ J, rtol=1e-9, atol=1e-12)
+    for bad, words in (((0.1, 0.0, -0.5), "behind the eye"), ((0.1, 0.0, 0.0), "behind the eye"),
+                       ((float("nan"), 0.0, 1.0), "NaN"), ((0.0, 0.0, float("inf")), "NaN")):
+        with pytest.raises(ServoError, match=words):
+            point_rows(bad, [])
+        with pytest.raises(ServoError, match=words):
+            point_feature(np.array(bad))          # the same words as the general path's feature
+
+
+def test_the_plain_feed_forward_is_the_numpy_one():
+    from addon.servo import TargetMotion
+    rng = np.random.default_rng(5)
+    for smoothing in (0.0, 0.4):
+        arrays, lists = TargetMotion(smoothing), TargetMotion(smoothing)
+        for frame in range(30):
+            if frame == 12:                       # a jump: both forget
+                arrays.reset()
+                lists.reset()
+            error, H, q = rng.normal(size=2), rng.normal(size=(2, 9)), rng.normal(size=9)
+            expected = arrays.update(error, H, q, 1 / 24)
+            got = lists.update_plain(error.tolist(), H.tolist(), q.tolist(), 1 / 24)
+            if expected is None:
+                assert got is None
+            else:
+                np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
+        assert got is not None

@@ -1,0 +1,113 @@
+"""The bake's loop for one image-point target, in plain Python arithmetic (eq. 1-2, 4, 14).
+
+When a bake runs on the chain's own kinematics with its targets' motion known for the whole
+range (``trajectory.py``) and its only target is a POINT, every frame after the first is:
+
+* the point's rows of H = L J (``ChainModel.point_motion``, ``servo.features.point_rows``);
+* the moving-target estimate ds/dt (``TargetMotion.update_plain``);
+* the main task's step q' (``servo.law.plain_main_step``), or ``servo_step`` itself on a
+  frame it does not take (a joint braked by the avoidance or held at a limit);
+* q += q' dt, then the error seen with the new pose (what the frame shows, keyed).
+
+These are the general path's formulas (``RigSession.step``) on Python floats instead of
+numpy arrays of 2 x 9, where each numpy call costs about as much as the arithmetic itself.
+tests/blender/test_point_servo.py checks that both key the same values.
+"""
+
+import numpy as np
+
+from ..servo import ServoError, servo_step
+from ..servo.features import point_rows
+from ..servo.law import plain_main_step, plain_weights
+from .errors import RigError
+from .pose import ChainState
+
+
+class PointServo:
+    """The one-point loop of a bake: ``make`` says whether it applies, ``start`` takes the first
+    frame's pose, ``advance`` servoes one frame, ``chain_state`` gives the pose reached."""
+
+    def __init__(self, session, points, target, weights):
+        self.session = session
+        self.points = points               # the target's world position at each frame of the range
+        self.label = target.label
+        self.weight = target.weight
+        self.desired = target.desired[0].tolist()
+        self.weights = weights             # the joint weights as a list (or None)
+        self.moves_root = any(d.kind == "LOCATION" for d in session.chain.dofs)
+        self.eulers = self.location = self.q = None
+        self.recipe = None                 # where each Euler angle and location value comes from
+
+    @classmethod
+    def make(cls, session, trajectory, frames):
+        """A ``PointServo`` for the bake of ``session`` over ``frames``, or None when its targets
+        are not one point or its settings need the general path (which then explains them)."""
+        reader = session.reader
+        if reader is None or len(reader.entries) != 1:
+            return None
+        obj, local, target = reader.entries[0]
+        if target.kind != "POINT" or local is not None:
+            return None
+        usable, weights = plain_weights(session.chain.weights, session.chain.size)
+        if not usable:
+            return None
+        if trajectory.frames != list(frames):
+            return None
+        points = trajectory.origins(obj)
+        if not np.isfinite(points).all():
+            return None
+        return cls(session, points.tolist(), target, weights)
+
+    def start(self, state):
+        """Take the pose ``state`` (a ``ChainState``: the first frame's, measured by the general path)."""
+        self.eulers = state.euler.tolist()
+        self.location = state.location.tolist()
+        self.q = state.q.tolist()
+        # the pose from q: each Euler angle and location value is a joint coordinate or keeps its
+        # value (a locked axis), so it is read from q followed by the pose's own values
+        n = len(self.q)
+        own = [n + i for i in range(3 * len(self.eulers) + 3)]
+        for i, dof in enumerate(self.session.chain.dofs):
+            own[dof.bone * 3 + dof.axis if dof.kind == "ROTATION" else 3 * len(self.eulers) + dof.axis] = i
+        self.recipe = [own[3 * b:3 * b + 3] for b in range(len(self.eulers) + 1)]
+        self.values = [value for angles in self.eulers for value in angles] + self.location
+
+    def _seen(self, X, motions=()):
+        try:
+            x, y, row_x, row_y = point_rows(X, motions)
+        except ServoError as exc:
+            raise RigError(f"{self.label}: {exc}") from None
+        desired_x, desired_y = self.desired
+        weight = self.weight
+        if weight == 1.0:
+            return [x - desired_x, y - desired_y], [row_x, row_y]
+        return [weight * (x - desired_x), weight * (y - desired_y)], \
+            [[weight * h for h in row_x], [weight * h for h in row_y]]
+
+    def advance(self, index, dt):
+        """Servo frame ``index`` of the range: (Euler angles, root location, error after the step)."""
+        session = self.session
+        model = session.model
+        point = self.points[index]
+        location = self.location if self.moves_root else None
+        error, rows = self._seen(*model.point_motion(self.eulers, location, point))
+        q = self.q
+        velocity = session.motion.update_plain(error, rows, q, dt) if session.motion is not None else None
+        rates = plain_main_step(rows, error, q, dt, session.limits, session.law, self.weights, velocity)
+        if rates is None:
+            try:
+                result = servo_step(np.array(rows), np.array(error), np.array(q), dt, session.limits, session.law,
+                                    session.chain.weights, None if velocity is None else np.array(velocity))
+            except ServoError as exc:
+                raise RigError(str(exc)) from None
+            rates = result.velocity.tolist()
+        q = [value + rate * dt for value, rate in zip(q, rates)]
+        values = q + self.values
+        *eulers, location = [[values[a], values[b], values[c]] for a, b, c in self.recipe]
+        self.eulers, self.location, self.q = eulers, location, q
+        after, _ = self._seen(model.camera_point(eulers, location if self.moves_root else None, point))
+        return eulers, location, after
+
+    def chain_state(self):
+        """The pose reached, as a ``ChainState``."""
+        return ChainState(self.session.chain, self.eulers, self.location)
