@@ -1,7 +1,7 @@
 """Bake and Clear: key the servo's motion over a frame range, or remove those keys.
 
 In the UI the bake runs as a modal operator (progress in the status bar, Esc cancels);
-in background mode it runs at once and prints its progress.
+in background mode it runs at once and prints its progress every PROGRESS_INTERVAL seconds.
 """
 
 import time
@@ -11,6 +11,9 @@ import bpy
 from ..addon.rig.bake import Bake, clear_baked_keys
 from ..addon.rig.errors import RigError
 from .common import active_armature, armature_poll
+
+#: Seconds between two progress lines of a bake in background mode (a shorter bake prints none).
+PROGRESS_INTERVAL = 0.5
 
 
 def _range(operator, context):
@@ -74,11 +77,12 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
         if not self._start(context):
             return {"CANCELLED"}
         bake = self._bake
-        step = max(1, len(bake.frames) // 10)
+        shown = time.perf_counter()
         try:
             while not bake.done:
                 bake.advance()
-                if bpy.app.background and bake.position % step == 0:
+                if bpy.app.background and time.perf_counter() - shown >= PROGRESS_INTERVAL:
+                    shown = time.perf_counter()
                     print(f"Eye Servo: baking {bake.position}/{len(bake.frames)} frames")
         except Exception as exc:                 # RigError, or anything unforeseen: nothing is left half done
             return self._fail(context, exc)

@@ -16,10 +16,11 @@ as generated keys. The image error is keyed as custom properties (``live.py``).
 """
 
 import numpy as np
+from mathutils import Matrix
 
 from .chain import build_chain
 from .errors import RigError
-from .keys import remove_keys, replace_keys
+from .keys import remove_keys, replace_channel_keys, replace_keys
 from .live import ERROR_PROPERTY, baking, write_error_properties
 from .pose import channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
@@ -119,14 +120,18 @@ class Bake:
         root's frame and the eye camera's offset at the current frame: the last guard against a motion
         the rules of ``trajectory.unsupported`` and ``RigSession.root_motion`` do not foresee.
         None when they agree, else what differs."""
-        from .session import evaluated_chain
         from .trajectory import CHECK_TOLERANCE
         scene, chain = self.scene, self.session.chain
 
         def frame_of_chain():
-            armature_world, matrices, camera_world, _, _, parent_matrix = evaluated_chain(chain, self.depsgraph_of())
-            return np.concatenate([armature_world, parent_matrix,
-                                   np.linalg.inv(armature_world @ matrices[-1]) @ camera_world])
+            depsgraph = self.depsgraph_of()
+            armature = chain.armature.evaluated_get(depsgraph)
+            bones = armature.pose.bones
+            parent = bones[chain.bones[0]].parent
+            eye = armature.matrix_world @ bones[chain.bones[-1]].matrix
+            offset = eye.inverted_safe() @ chain.camera.evaluated_get(depsgraph).matrix_world
+            return np.array([*armature.matrix_world, *(parent.matrix if parent is not None else Matrix.Identity(4)),
+                             *offset])
 
         def differs(ours, theirs):
             return float(np.abs(ours - theirs).max()) > CHECK_TOLERANCE * (1.0 + float(np.abs(theirs).max()))
@@ -295,9 +300,8 @@ class Bake:
         if self.layer:
             self._finish_layered(frames)
             return
-        for path, values, name in zip(*self._channels()):
-            for index in range(values.shape[1]):
-                replace_keys(self.armature, path, index, frames, values[:, index], group_name=name)
+        replace_channel_keys(self.armature, [(path, index, values[:, index], name) for path, values, name
+                                             in zip(*self._channels()) for index in range(values.shape[1])], frames)
         write_error_properties(self.armature, frames, np.array(self.errors), self.labels)
         self._key_active(self.armature, frames)
         self.state.write()

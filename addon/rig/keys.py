@@ -256,7 +256,14 @@ def ensure_fcurve(id_block, data_path, index=0, group_name=None):
     ``group_name`` (e.g. the bone's name, as Blender groups bone channels) is used only
     when the curve is created; an existing curve keeps its group.
     """
-    container = _container(id_block, create=True)
+    return _ensure_fcurve_in(_container(id_block, create=True), data_path, index, group_name)
+
+
+_NEW_TAKES_GROUP = {}
+
+
+def _ensure_fcurve_in(container, data_path, index, group_name):
+    """``ensure_fcurve`` in a container of ``_container``."""
     fcurves = container.fcurves
     fcurve = fcurves.find(data_path, index=index)
     if fcurve is not None:
@@ -265,7 +272,10 @@ def ensure_fcurve(id_block, data_path, index=0, group_name=None):
         return fcurves.new(data_path, index=index, action_group=group_name or "")
     if not group_name:
         return fcurves.new(data_path, index=index)
-    if "group_name" in fcurves.bl_rna.functions["new"].parameters:     # 5.0
+    takes_group = _NEW_TAKES_GROUP.get("new")
+    if takes_group is None:
+        takes_group = _NEW_TAKES_GROUP["new"] = "group_name" in fcurves.bl_rna.functions["new"].parameters
+    if takes_group:                                   # 5.0
         return fcurves.new(data_path, index=index, group_name=group_name)
     fcurve = fcurves.new(data_path, index=index)      # 4.4 / 4.5
     fcurve.group = _group(container, group_name)
@@ -378,7 +388,7 @@ _NEW_KEY_CACHE = {}
 
 def _new_key_constants(count, type_value, interpolation_value):
     """(read-only arrays of the constant attributes of ``count`` new keys, the attributes a curve of
-    only such keys writes), cached."""
+    only such keys writes, and the values it writes for them but co), cached."""
     key = (count, type_value, interpolation_value)
     constants = _NEW_KEY_CACHE.get(key)
     if constants is None:
@@ -393,10 +403,13 @@ def _new_key_constants(count, type_value, interpolation_value):
         for array in constants.values():
             array.flags.writeable = False
         # what a curve of only these keys must write after ``keyframe_points.add``: co, and the
-        # constants that are not what ``add`` gives
+        # constants that are not what ``add`` gives; enums as lists (``foreach_set`` takes a list
+        # of ints about three times faster than an int32 array there)
         written = ["co"] + [name for name, _, _ in KEY_ATTRIBUTES
                             if name in constants and not _is_added_default(name, constants[name])]
-        constants = _NEW_KEY_CACHE[key] = (constants, written)
+        fresh = {name: constants[name].tolist() if constants[name].dtype == np.int32 else constants[name]
+                 for name in written[1:]}
+        constants = _NEW_KEY_CACHE[key] = (constants, written, fresh)
     return constants
 
 
@@ -429,19 +442,33 @@ def replace_keys(id_block, data_path, index, frames, values, group_name=None,
     slot, F-Curve and group (``group_name``, for a new curve) are created when missing.
     Written in bulk; ``fcurve.update()`` is called. Returns the F-Curve.
     """
-    frames, values = _as_keys(frames, values)
+    return replace_channel_keys(id_block, [(data_path, index, values, group_name)], frames, key_type, interpolation)[0]
+
+
+def replace_channel_keys(id_block, channels, frames, key_type="GENERATED", interpolation="LINEAR"):
+    """``replace_keys`` for several channels of one ID keyed on the same ``frames``: ``channels``
+    holds (data_path, index, values, group_name) tuples. The action, slot and channelbag are
+    found (or made) once. Returns the F-Curves."""
+    checked = [(data_path, index, *_as_keys(frames, values), group_name)      # all checked before any is written
+               for data_path, index, values, group_name in channels]
     type_value = _enum_value("type", key_type)
     interpolation_value = _enum_value("interpolation", interpolation)
-    fcurve = ensure_fcurve(id_block, data_path, index, group_name)
-    if not len(frames):
-        return fcurve
+    container = _container(id_block, create=True)
+    written_curves = []
+    for data_path, index, frames_now, values, group_name in checked:
+        fcurve = _ensure_fcurve_in(container, data_path, index, group_name)
+        if len(frames_now):
+            _replace_points(fcurve, frames_now, values, type_value, interpolation_value)
+        written_curves.append(fcurve)
+    return written_curves
+
+
+def _replace_points(fcurve, frames, values, type_value, interpolation_value):
+    """``replace_keys`` on one F-Curve, the frames and values checked (``_as_keys``)."""
     count = len(frames)
     co = np.empty(2 * count, dtype=np.float32)
     co[0::2], co[1::2] = frames, values
-    constants, written = _new_key_constants(count, type_value, interpolation_value)
-    new = dict(constants)
-    new.update(co=co, handle_left=co, handle_right=co)         # handles: set by update()
-
+    constants, written, fresh = _new_key_constants(count, type_value, interpolation_value)
     points = fcurve.keyframe_points
     if len(points):
         # Read the frames first: when every old key is in the range (re-generating the
@@ -450,10 +477,11 @@ def replace_keys(id_block, data_path, index, frames, values, group_name=None,
         points.foreach_get("co", co_old)
         keep = ~_in_range(co_old[0::2], frames[0], frames[-1])
         if keep.any():
+            new = dict(constants)
+            new.update(co=co, handle_left=co, handle_right=co)         # handles: set by update()
             _rewrite(fcurve, _read_points(points), keep, new, count)
-            return fcurve
-    _write_points(fcurve, new, count, written=written)
-    return fcurve
+            return
+    _write_points(fcurve, dict(fresh, co=co), count, written=written)
 
 
 def remove_keys(id_block, data_path, index, frame_start, frame_end, only_type="GENERATED",

@@ -181,7 +181,7 @@ class ChainModel:
         self._orders = [(*order, _LETTER[order[1]], _LETTER[order[2]]) for order in self.chain.orders]
 
     def _forward(self, state):
-        """``_forward_values`` for ``state``."""
+        """``_forward_values`` for ``state`` (its root location only when the root translates)."""
         return self._forward_values(state.euler.tolist(), state.location.tolist() if self.moves_root else None)
 
     def _forward_values(self, eulers, location):
@@ -194,12 +194,12 @@ class ChainModel:
             return self._last[1]
         matrix = self._parent
         matrices, frames, angles = [], [], []
-        orders = self.chain.orders
-        for index, values in enumerate(eulers):
-            frame = matrix @ self._rest[index]
-            euler = Euler(values, orders[index])
-            location_now = Vector(location) if index == 0 and self.moves_root else self._locations[index]
-            matrix = frame @ Matrix.LocRotScale(location_now, euler, self._scale_vectors[index])
+        locations = self._locations if location is None else [Vector(location), *self._locations[1:]]
+        for values, rest, order, location_now, scale in zip(eulers, self._rest, self.chain.orders, locations,
+                                                            self._scale_vectors):
+            frame = matrix @ rest
+            euler = Euler(values, order)
+            matrix = frame @ Matrix.LocRotScale(location_now, euler, scale)
             matrices.append(matrix)
             frames.append(frame)
             angles.append(euler)

@@ -13,7 +13,7 @@ Rigs a bake is stepping (``baking``) are left alone.
 import numpy as np
 
 from .errors import RigError
-from .keys import replace_keys
+from .keys import replace_channel_keys, replace_keys
 from .session import RigSession, frame_time_step
 
 ERROR_PROPERTY = "eye_servo_error"
@@ -77,11 +77,12 @@ def write_error_properties(target, frames, errors, labels, owner=None):
     errors = np.atleast_2d(errors)
     norms = np.linalg.norm(errors, axis=1)
     owner[ERROR_PROPERTY] = float(norms[-1])
-    replace_keys(target, f'["{ERROR_PROPERTY}"]', 0, frames, norms, group_name="Eye Servo error")
+    channels = [(f'["{ERROR_PROPERTY}"]', 0, norms, "Eye Servo error")]
     for row, label in enumerate(labels):
         name = f"{ERROR_PROPERTY}_{row}_{label}"
         owner[name] = float(errors[-1, row])
-        replace_keys(target, f'["{name}"]', 0, frames, errors[:, row], group_name="Eye Servo error")
+        channels.append((f'["{name}"]', 0, errors[:, row], "Eye Servo error"))
+    replace_channel_keys(target, channels, frames)
 
 
 def _report(armature, message):

@@ -92,7 +92,8 @@ class PointServo:
         location = self.location if self.moves_root else None
         error, rows = self._seen(*model.point_motion(self.eulers, location, point))
         q = self.q
-        velocity = session.motion.update_plain(error, rows, q, dt) if session.motion is not None else None
+        motion = session.motion
+        velocity = motion.update_plain(error, rows, q, dt) if motion is not None else None
         rates = plain_main_step(rows, error, q, dt, session.limits, session.law, self.weights, velocity)
         if rates is None:
             try:

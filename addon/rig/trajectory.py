@@ -118,7 +118,7 @@ def _channel(obj, curves, path, width, frames):
     for index in range(width):
         fcurve = curves.get((path, index))
         if fcurve is not None and not fcurve.mute and not (fcurve.group is not None and fcurve.group.mute):
-            values[:, index] = [fcurve.evaluate(f) for f in frames]
+            values[:, index] = list(map(fcurve.evaluate, frames))
             animated = True
     return values, animated
 
