@@ -21,8 +21,9 @@ Each side runs on its own fresh scene (factory settings, rebuilt), best of 3 run
 lines start with ``#``: Blender's version, whether our bake used its own kinematics (the
 model path) or the depsgraph and whether it changed frame every frame (it does not when the
 targets move by their own F-Curves, ``addon/rig/trajectory.py``), the operator's report, and
-a ``# floor`` line: the chain's own kinematics and one step of the law, each timed alone, the
-two things every servoed frame computes. Target (the issue): ratio <= 0.35.
+where our bake's time goes (``# parts``: its start, each frame after the first, on the one-point
+loop of ``addon/rig/point_servo.py`` when it applies, and its finish, each timed alone), with,
+for reference, the general path's kinematics and law per frame. Target (the issue): ratio <= 0.35.
 With ``--profile`` it also prints (as ``#`` lines) the time per frame of the add-on's main
 functions (wrapped in place) and a cProfile of one of our bakes on the sample rig
 (``--profile=rigify``: on the metarig; both options may be given).
@@ -408,7 +409,11 @@ BREAKDOWN_TARGETS = [
     (f"{RIG}.kinematics", "ChainModel.jacobian"), (f"{RIG}.kinematics", "ChainModel.pose_matrices"),
     (f"{RIG}.kinematics", "joint_axes"), (f"{RIG}.kinematics", "camera_jacobian"),
     (f"{RIG}.pose", "ChainState.write"), (f"{RIG}.pose", "ChainState.channels"), (f"{RIG}.pose", "ChainState.read"),
-    (f"{RIG}.bake", "replace_keys"), (f"{RIG}.bake", "write_error_properties"), (f"{RIG}.live", "replace_keys"),
+    (f"{RIG}.bake", "replace_keys"), (f"{RIG}.bake", "replace_channel_keys"), (f"{RIG}.bake", "write_error_properties"),
+    (f"{RIG}.live", "replace_keys"), (f"{RIG}.live", "replace_channel_keys"),
+    (f"{RIG}.point_servo", "PointServo.advance"), (f"{RIG}.point_servo", "plain_main_step"),
+    (f"{RIG}.point_servo", "point_rows"), (f"{RIG}.point_servo", "servo_step"),
+    (f"{RIG}.kinematics", "ChainModel.point_motion"), (f"{RIG}.kinematics", "ChainModel.camera_point"),
 ]
 
 
@@ -486,12 +491,13 @@ class Result:
 
     @staticmethod
     def _floor(rig):
-        """Seconds per frame that any servoed bake pays before reading or keying anything: the
-        chain's own kinematics (pose, camera and J for a new q) and one step of the core's law
-        on this chain's H (n x 2, a point), each timed alone; for reference, one frame change
-        (which the bake skips when the targets move by their own F-Curves); and the seconds our
-        bake's ``finish`` takes (keys of the whole range, the error properties, the frame set
-        back), which any bake that keys its result pays once."""
+        """Where our bake's time goes, each part timed alone (best of RUNS): ``start`` (the bake's
+        checks, the targets' trajectory, the first frame), ``loop`` (seconds per frame after the
+        first: the one-point loop when it applies), ``finish`` (keys of the whole range, the error
+        properties, the frame set back); for reference the general path's kinematics (pose,
+        camera and J for a new q) and one step of the core's law on this chain's H (2 x n, a
+        point), and one frame change (which the bake skips when the targets move by their own
+        F-Curves)."""
         import numpy as np
         with captured_stdout():
             built = build_scene(servo=True, rig=rig)
@@ -521,18 +527,25 @@ class Result:
             for _ in frames:
                 servo_step(H, error, q, 1 / 24, session.limits, session.law, session.chain.weights)
             step = min(step, (time.perf_counter() - started) / len(frames))
-        finish = float("inf")
+        start = loop = finish = float("inf")
         from eye_servo.addon.rig.bake import Bake
         for _ in range(RUNS):
             with captured_stdout():
                 built = build_scene(servo=True, rig=rig)
+                started = time.perf_counter()
                 bake = Bake(built.scene, built.armature, FRAMES[0], FRAMES[1], bpy.context.evaluated_depsgraph_get)
+                bake.advance()
+                looping = time.perf_counter()
                 while not bake.done:
                     bake.advance()
-                started = time.perf_counter()
+                finishing = time.perf_counter()
                 bake.finish()
-                finish = min(finish, time.perf_counter() - started)
-        return kinematics + step, kinematics, step, frame_set, finish
+                ended = time.perf_counter()
+            start, finish = min(start, looping - started), min(finish, ended - finishing)
+            loop = min(loop, (finishing - looping) / (len(frames) - 1))
+            point_loop = bake.point_servo is not None
+        return dict(start=start, loop=loop, finish=finish, point_loop=point_loop, kinematics=kinematics, step=step,
+                    frame_set=frame_set)
 
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
@@ -543,6 +556,7 @@ class Result:
     def details(self):
         frames = FRAMES[1] - FRAMES[0] + 1
         blocker = self.blocker
+        floor = self.floor
         return [
             f"# ours: own kinematics (model path) = {blocker is None}"
             + ("" if blocker is None else f" (depsgraph: {blocker})")
@@ -556,11 +570,13 @@ class Result:
             "# native runs (s): " + ", ".join(f"{t:.3f}" for t in self.native_times)
             + f"; {1000 * self.native / frames:.2f} ms/frame; {self.native_curves} F-Curves on the armature",
             f"# native: {self.rig.track_text()}; nla.bake visual keying, those bones selected, all channel types",
-            f"# floor: the chain's own kinematics ({1e6 * self.floor[1]:.1f} us) + one step of the law ({1e6 * self.floor[2]:.1f} us)"
-            f" a frame, each timed alone, before reading or keying anything: ratio {self.floor[0] * frames / self.native:.2f}"
-            f" (a frame change, skipped here: {1e6 * self.floor[3]:.1f} us)",
-            f"# floor: writing the keys and going back to the first frame after the servo ({1000 * self.floor[4]:.2f} ms): "
-            f"ratio {self.floor[4] / self.native:.2f}; with the above, ratio {(self.floor[0] * frames + self.floor[4]) / self.native:.2f}",
+            f"# parts, each timed alone: start {1000 * floor['start']:.2f} ms (checks, trajectory, first frame), "
+            f"{1e6 * floor['loop']:.1f} us a frame after the first"
+            + (" (the one-point loop)" if floor["point_loop"] else " (the general path)")
+            + f", finish {1000 * floor['finish']:.2f} ms (keys, error properties, frame set back): ratio "
+            f"{(floor['start'] + (frames - 1) * floor['loop'] + floor['finish']) / self.native:.2f}",
+            f"# for reference, a frame: the general path's kinematics and J {1e6 * floor['kinematics']:.1f} us, its law "
+            f"{1e6 * floor['step']:.1f} us; a frame change (skipped here) {1e6 * floor['frame_set']:.1f} us",
         ]
 
 

@@ -49,6 +49,7 @@ class Bake:
         self.original_frame = scene.frame_current
         self.blocker = "asked for the exact path" if exact else self.session.model_blocker()
         self.trajectory = None            # the targets' world matrices over the range (no frame changes)
+        self._set_frame = None            # the frame the last guard's frame changes came back to
         self.frame_reason = None          # why the bake changes frame every frame, if it does
         if self.use_model:
             self.session.freeze_targets()
@@ -149,6 +150,7 @@ class Bake:
                     return f"the chain's root or the eye camera moves with the frame (at frame {frame})"
         finally:
             scene.frame_set(frame_now)
+            self._set_frame = frame_now
         return None
 
     @property
@@ -208,8 +210,9 @@ class Bake:
         # without a trajectory every frame is changed to; with one only the first (the servo then
         # reads nothing from the depsgraph: the targets come from the trajectory, the root is fixed)
         changes_frame = self.trajectory is None or self.position == 0
-        if changes_frame:
-            self.scene.frame_set(frame)
+        if changes_frame and not (self.position == 0 and self._set_frame == frame == self.scene.frame_current):
+            self.scene.frame_set(frame)        # (not again when the last guard has just come back to it)
+        self._set_frame = None
         depsgraph = self.depsgraph_of() if changes_frame else None
         world_of = None
         if self.trajectory is not None:
