@@ -10,9 +10,12 @@ evaluated per frame (the armature is not re-evaluated), otherwise the pose is wr
 and the depsgraph updated each frame. When moreover the targets move only by their own
 F-Curves and the chain's root and eye camera are not animated, the bake does not change
 frame at all: the targets' world matrices over the range come from ``trajectory.py``
-(``frame_reason`` says why not, when it does change frame). Keys are written once at the end, in bulk, and
-only replace the chain's keys inside the range (``keys.replace_keys``); they are marked
-as generated keys. The image error is keyed as custom properties (``live.py``).
+(``frame_reason`` says why not, when it does change frame); with a single POINT target
+such a bake then runs every frame after the first on the plain-arithmetic loop of
+``point_servo.py`` (``point_servo`` is None when it does not). Keys are written once at the
+end, in bulk, and only replace the chain's keys inside the range
+(``keys.replace_channel_keys``); they are marked as generated keys. The image error is keyed
+as custom properties (``live.py``).
 """
 
 import numpy as np
