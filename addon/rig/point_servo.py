@@ -1,7 +1,8 @@
 """The bake's loop for one image-point target, in plain Python arithmetic (eq. 1-2, 4, 14).
 
 When a bake runs on the chain's own kinematics with its targets' motion known for the whole
-range (``trajectory.py``) and its only target is a POINT, every frame after the first is:
+range (``trajectory.py``) and its only target is a POINT, every frame after the first is (and
+so is every frame the live handler servoes such a rig on the own kinematics):
 
 * the point's rows of H = L J (``ChainModel.point_motion``, ``servo.features.point_rows``);
 * the moving-target estimate ds/dt (``TargetMotion.update_plain``);
@@ -23,31 +24,55 @@ from .errors import RigError
 from .pose import ChainState
 
 
-class PointServo:
-    """The one-point loop of a bake: ``make`` says whether it applies, ``start`` takes the first
-    frame's pose, ``advance`` servoes one frame, ``chain_state`` gives the pose reached."""
+#: The error rows of one point (as ``servo.tasks.point_to_point`` labels them).
+LABELS = ("x", "y")
 
-    def __init__(self, session, points, target, weights):
+
+def single_point(reader):
+    """(object, target primitive) of a ``TargetReader`` whose only target is a POINT, else None."""
+    if reader is None or len(reader.entries) != 1:
+        return None
+    obj, local, target = reader.entries[0]
+    if target.kind != "POINT" or local is not None:
+        return None
+    return obj, target
+
+
+class PointServo:
+    """The one-point servo in plain arithmetic: ``start`` takes a pose, ``step`` servoes one frame
+    toward a world point, ``chain_state`` gives the pose reached. A bake makes it with ``make``
+    (the target's positions over the range known) and calls ``advance``; the live handler
+    makes it with ``for_target`` and calls ``step`` with the point of each frame."""
+
+    def __init__(self, session, target, weights, points=None):
         self.session = session
-        self.points = points               # the target's world position at each frame of the range
-        self.label = target.label
-        self.weight = target.weight
-        self.desired = target.desired[0].tolist()
+        self.points = points               # a bake's: the target's world position at each frame of the range
         self.weights = weights             # the joint weights as a list (or None)
         self.moves_root = any(d.kind == "LOCATION" for d in session.chain.dofs)
         self.eulers = self.location = self.q = None
         self.recipe = None                 # where each Euler angle and location value comes from
+        self.aim(target)
+
+    def aim(self, target):
+        """Servo toward ``target`` (a ``TargetPrimitive`` of kind POINT) from now on."""
+        self.label = target.label
+        self.weight = target.weight
+        self.desired = target.desired[0].tolist()
+
+    @classmethod
+    def for_target(cls, session, target):
+        """A ``PointServo`` toward ``target``, or None when the joint weights need the general path."""
+        usable, weights = plain_weights(session.chain.weights, session.chain.size)
+        return cls(session, target, weights) if usable else None
 
     @classmethod
     def make(cls, session, trajectory, frames):
         """A ``PointServo`` for the bake of ``session`` over ``frames``, or None when its targets
         are not one point or its settings need the general path (which then explains them)."""
-        reader = session.reader
-        if reader is None or len(reader.entries) != 1:
+        found = single_point(session.reader)
+        if found is None:
             return None
-        obj, local, target = reader.entries[0]
-        if target.kind != "POINT" or local is not None:
-            return None
+        obj, target = found
         usable, weights = plain_weights(session.chain.weights, session.chain.size)
         if not usable:
             return None
@@ -56,7 +81,7 @@ class PointServo:
         points = trajectory.origins(obj)
         if not np.isfinite(points).all():
             return None
-        return cls(session, points.tolist(), target, weights)
+        return cls(session, target, weights, points.tolist())
 
     def start(self, state):
         """Take the pose ``state`` (a ``ChainState``: the first frame's, measured by the general path)."""
@@ -85,10 +110,15 @@ class PointServo:
             [[weight * h for h in row_x], [weight * h for h in row_y]]
 
     def advance(self, index, dt):
-        """Servo frame ``index`` of the range: (Euler angles, root location, error after the step)."""
+        """Servo frame ``index`` of a bake's range: (Euler angles, root location, error after the step)."""
+        eulers, location, _, after = self.step(self.points[index], dt)
+        return eulers, location, after
+
+    def step(self, point, dt):
+        """Servo one frame toward the world ``point``: (Euler angles, root location, error before
+        the step, error after it), the pose as lists (bones x 3 in q order, 3)."""
         session = self.session
         model = session.model
-        point = self.points[index]
         location = self.location if self.moves_root else None
         error, rows = self._seen(*model.point_motion(self.eulers, location, point))
         q = self.q
@@ -107,7 +137,7 @@ class PointServo:
         *eulers, location = [[values[a], values[b], values[c]] for a, b, c in self.recipe]
         self.eulers, self.location, self.q = eulers, location, q
         after, _ = self._seen(model.camera_point(eulers, location if self.moves_root else None, point))
-        return eulers, location, after
+        return eulers, location, error, after
 
     def chain_state(self):
         """The pose reached, as a ``ChainState``."""

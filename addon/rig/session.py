@@ -205,14 +205,19 @@ class RigSession:
         if self.motion is not None:
             self.motion.reset()
 
+    def ensure_model(self, depsgraph):
+        """The ``ChainModel`` (built from the depsgraph on first use), its root's frame read from the
+        depsgraph unless it is fixed (``static_root``)."""
+        if self.model is None:
+            armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated_chain(self.chain, depsgraph)
+            self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
+        if not self.static_root:
+            self.model.update_root(*evaluated_root(self.chain, depsgraph))
+        return self.model
+
     def _camera_and_jacobian(self, state, depsgraph, use_model):
         if use_model:
-            if self.model is None:
-                armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated_chain(self.chain, depsgraph)
-                self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
-            if not self.static_root:
-                self.model.update_root(*evaluated_root(self.chain, depsgraph))
-            J, R_wc, origin, _ = self.model.jacobian(state)
+            J, R_wc, origin, _ = self.ensure_model(depsgraph).jacobian(state)
             return J, R_wc, origin
         armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
         return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)

@@ -76,3 +76,48 @@ def test_register_twice_leaves_nothing_behind(addon):
         assert hasattr(bpy.types.Object, "eye_servo") and hasattr(bpy.ops.eye_servo, "bake")
         assert len(bpy.app.handlers.frame_change_post) == frame_handlers
         assert len(bpy.app.handlers.load_post) == load_handlers
+
+
+def _played(case, point_step):
+    """Euler-angle state and keyed error of a live, recording rig played over frames 1-40 with the
+    ball keyed moving, on the one-point servo or (``point_step`` False) the general step."""
+    import importlib
+    live = importlib.import_module("eye_servo.addon.rig.live")       # the registered add-on's handler
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    armature, camera, ball = rig_with_ball(scene)
+    settings = armature.eye_servo
+    settings.live = settings.record = True
+    settings.feedforward = True
+    for frame, location in ((1, (0.35, -1.5, 1.9)), (40, (-0.3, -1.4, 1.5))):
+        ball.location = location
+        ball.keyframe_insert("location", frame=frame)
+    if case == "weights, gradient":
+        settings.limit_method, settings.body_weight, settings.eye_weight = "GRADIENT", 0.2, 5.0
+        settings.targets[0].weight = 2.0
+    original = live._point_step
+    used = []
+    live._point_step = (lambda *args: used.append(1) or original(*args)) if point_step else (lambda *args: None)
+    try:
+        states, errors = [], []
+        for frame in range(1, 41):
+            if case == "jump" and frame == 20:
+                scene.frame_set(30)              # a jump in the middle: both re-read, then play on
+            scene.frame_set(frame)
+            states.append(live._rigs[armature.as_pointer()].state.euler.copy())
+            errors.append(settings.error_norm)
+    finally:
+        live._point_step = original
+    return np.array(states), np.array(errors), read_keys(armature, '["eye_servo_error"]', 0), len(used)
+
+
+def test_live_point_servo_plays_what_the_general_step_plays():
+    for case in ("default", "weights, gradient", "jump"):
+        states, errors, keyed, used = _played(case, True)
+        reference, reference_errors, reference_keyed, _ = _played(case, False)
+        assert used > 30, case                                         # the one-point servo did step
+        np.testing.assert_allclose(states, reference, atol=1e-6, err_msg=case)
+        np.testing.assert_allclose(errors, reference_errors, atol=1e-6, err_msg=case)
+        np.testing.assert_array_equal(keyed[0], reference_keyed[0])
+        np.testing.assert_allclose(keyed[1], reference_keyed[1], atol=1e-6, err_msg=case)
+        assert errors[-1] < 0.5 * errors[1], (case, errors)            # it servoed
