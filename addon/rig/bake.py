@@ -46,6 +46,16 @@ class Bake:
             raise RigError(f"the bake range is empty (start {frame_start} is after end {frame_end})")
         self.scene = scene
         self.armature = armature
+        self._unmute = None
+        baking.add(armature.as_pointer())    # the live handler keeps off this rig from now (the checks change frame)
+        try:
+            self._prepare(frame_start, frame_end, depsgraph_of, exact, layer, point_loop)
+        except BaseException:
+            self._release()
+            raise
+
+    def _prepare(self, frame_start, frame_end, depsgraph_of, exact, layer, point_loop):
+        scene, armature = self.scene, self.armature
         self.depsgraph_of = depsgraph_of          # () -> the evaluated depsgraph
         self.session = RigSession(armature, scene)
         self.frames = list(range(frame_start, frame_end + 1))
@@ -85,7 +95,6 @@ class Bake:
             from .behavior import Perception
             # a bake starts the behaviour afresh; the rig's stored state changes only when it finishes
             self.perception = Perception(armature.eye_servo, self.session.intrinsics, self.dt, fresh=True)
-        self._unmute = None
         if layer:
             from .layer import gaze_muted
             self._unmute = gaze_muted(armature)      # the bake reads the base motion alone
@@ -94,7 +103,6 @@ class Bake:
         if point_loop and self.trajectory is not None and self.perception is None:
             from .point_servo import PointServo
             self.point_servo = PointServo.make(self.session, self.trajectory, self.frames)
-        baking.add(armature.as_pointer())            # the live handler keeps off this rig meanwhile
 
     def _plan_without_frame_changes(self, depsgraph):
         """On the own kinematics, the frame changes only move the targets: when their motion (and

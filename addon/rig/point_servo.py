@@ -44,9 +44,10 @@ class PointServo:
     (the target's positions over the range known) and calls ``advance``; the live handler
     makes it with ``for_target`` and calls ``step`` with the point of each frame."""
 
-    def __init__(self, session, target, weights, points=None):
+    def __init__(self, session, target, weights, points=None, obj=None):
         self.session = session
         self.points = points               # a bake's: the target's world position at each frame of the range
+        self.obj = obj                     # a bake's: the target's object (still there every frame?)
         self.weights = weights             # the joint weights as a list (or None)
         self.moves_root = any(d.kind == "LOCATION" for d in session.chain.dofs)
         self.eulers = self.location = self.q = None
@@ -56,6 +57,7 @@ class PointServo:
     def aim(self, target):
         """Servo toward ``target`` (a ``TargetPrimitive`` of kind POINT) from now on."""
         self.label = target.label
+        self.index = target.index
         self.weight = target.weight
         self.desired = target.desired[0].tolist()
 
@@ -81,7 +83,7 @@ class PointServo:
         points = trajectory.origins(obj)
         if not np.isfinite(points).all():
             return None
-        return cls(session, target, weights, points.tolist())
+        return cls(session, target, weights, points.tolist(), obj)
 
     def start(self, state):
         """Take the pose ``state`` (a ``ChainState``: the first frame's, measured by the general path)."""
@@ -111,6 +113,10 @@ class PointServo:
 
     def advance(self, index, dt):
         """Servo frame ``index`` of a bake's range: (Euler angles, root location, error after the step)."""
+        try:
+            self.obj.name_full
+        except ReferenceError:             # as the general path, which reads the object every frame
+            raise RigError(f"target {self.index + 1}'s object was deleted") from None
         eulers, location, _, after = self.step(self.points[index], dt)
         return eulers, location, after
 

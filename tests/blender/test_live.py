@@ -121,3 +121,23 @@ def test_live_point_servo_plays_what_the_general_step_plays():
         np.testing.assert_array_equal(keyed[0], reference_keyed[0])
         np.testing.assert_allclose(keyed[1], reference_keyed[1], atol=1e-6, err_msg=case)
         assert errors[-1] < 0.5 * errors[1], (case, errors)            # it servoed
+
+
+def test_a_bake_s_checks_do_not_servo_a_live_recording_rig(empty_scene):
+    # the bake's last guard changes frame before it starts: the live handler must already keep off
+    import importlib
+    bake_module = importlib.import_module("eye_servo.addon.rig.bake")      # the registered add-on's
+    from addon.rig.keys import channel_key_state
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    for frame, location in ((1, (0.35, -1.5, 1.9)), (40, (-0.3, -1.4, 1.5))):
+        ball.location = location
+        ball.keyframe_insert("location", frame=frame)
+    scene.frame_set(1)
+    armature.eye_servo.live = armature.eye_servo.record = True
+    rest = pose_of(armature)
+    bake = bake_module.Bake(scene, armature, 1, 3, bpy.context.evaluated_depsgraph_get)
+    assert bake.trajectory is not None            # the guard did change frame (to 2 and 3: playing, then back)
+    assert channel_key_state(armature) == {}      # nothing recorded meanwhile
+    np.testing.assert_array_equal(pose_of(armature), rest)
+    bake.cancel()

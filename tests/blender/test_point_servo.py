@@ -140,3 +140,19 @@ def test_the_loop_takes_only_one_point_target(empty_scene):
     assert loop() == (True, True)
     ball.constraints.new("LIMIT_LOCATION")            # its motion needs the depsgraph: no trajectory, no loop
     assert loop() == (False, False)
+
+
+def test_a_target_deleted_during_the_bake_stops_both_paths_with_the_same_words():
+    messages = []
+    for point_loop in (False, True):
+        scene, armature = _scene("redundancy, feed-forward")
+        bake = Bake(scene, armature, *FRAMES, bpy.context.evaluated_depsgraph_get, point_loop=point_loop)
+        assert (bake.point_servo is not None) == point_loop
+        with pytest.raises(RigError) as caught:
+            while not bake.done:
+                if bake.position == 10:
+                    bpy.data.objects.remove(bpy.data.objects["Ball"])
+                bake.advance()
+        messages.append((str(caught.value), bake.position))
+        bake.cancel()
+    assert messages[0] == messages[1] == ("target 1's object was deleted", 10), messages
