@@ -150,6 +150,54 @@ def check_constraints(armature, names):
                     "Eye Servo cannot drive a bone that another constraint moves; disable it or choose another chain")
 
 
+#: Relative tolerance of ``check_even_scale`` (column lengths and their cosines).
+EVEN_SCALE_TOLERANCE = 1e-3
+
+
+def _uneven(matrix):
+    """The column lengths of a 3x3 matrix when they differ or the columns are not orthogonal, else None."""
+    columns = np.array(matrix, dtype=float).reshape(3, 3).T
+    lengths = np.linalg.norm(columns, axis=1)
+    if lengths.min() <= 0.0:
+        return lengths
+    unit = columns / lengths[:, None]
+    cosines = np.abs(unit @ unit.T - np.eye(3)).max()
+    if lengths.max() - lengths.min() > EVEN_SCALE_TOLERANCE * lengths.max() or cosines > EVEN_SCALE_TOLERANCE:
+        return lengths
+    return None
+
+
+def check_even_scale(chain, armature, camera):
+    """RigError when the frame a turning chain bone turns in is scaled unevenly or sheared (the
+    armature's scale, a parent bone's pose scale): its joints would then not move the eye
+    rigidly, which the servo's J (eq. 5) assumes; or when the eye camera's frame is sheared. A
+    uniform scale and a mirror (negative scale) are fine. ``armature`` and ``camera``: the
+    chain's, as the depsgraph evaluated them."""
+    names = chain.bones
+    turning = {names[d.bone] for d in chain.dofs if d.kind == "ROTATION"}
+    world = np.array(armature.matrix_world)[:3, :3]
+    scale = _uneven(world)
+    if scale is not None:
+        raise RigError(f"the armature '{armature.name}' is scaled unevenly (x {scale[0]:.3g}, y {scale[1]:.3g}, "
+                       f"z {scale[2]:.3g}): its joints would not turn the eye rigidly. Apply its scale "
+                       "(Object > Apply > Scale) or give it the same scale on every axis")
+    pose = armature.pose.bones
+    for name in names:
+        parent = pose[name].parent
+        if name not in turning or parent is None:
+            continue
+        scale = _uneven(world @ np.array(parent.matrix)[:3, :3])
+        if scale is not None:
+            raise RigError(f"bone '{parent.name}' is scaled unevenly (x {scale[0]:.3g}, y {scale[1]:.3g}, "
+                           f"z {scale[2]:.3g} in the world), so bone '{name}' below it would not turn the eye "
+                           "rigidly: give it the same scale on every axis")
+    columns = np.array(camera.matrix_world)[:3, :3].T
+    unit = columns / np.maximum(np.linalg.norm(columns, axis=1), 1e-300)[:, None]
+    if np.abs(unit @ unit.T - np.eye(3)).max() > EVEN_SCALE_TOLERANCE:
+        raise RigError(f"the eye camera '{camera.name}' is sheared (its axes are not square to each other, by an "
+                       "unevenly scaled parent): give the eye bone and the camera the same scale on every axis")
+
+
 def build_chain(armature, settings):
     """The chain of ``armature`` described by its Eye Servo settings (checked; RigError on bad input)."""
     if armature is None or armature.type != "ARMATURE":

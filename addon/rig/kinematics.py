@@ -96,7 +96,8 @@ def axes_from_frames(chain, state, frames, heads):
         pivots[i] = heads[b]
         if dof.kind == "ROTATION":
             if b not in local:
-                local[b] = P[:3, :3] @ euler_axes(state.euler[b], chain.orders[b])
+                # in a mirrored frame (det < 0) a positive angle turns the other way in the world
+                local[b] = P[:3, :3] @ euler_axes(state.euler[b], chain.orders[b]) * np.sign(np.linalg.det(P[:3, :3]))
             axis = local[b][:, dof.axis]
             axes[i] = axis / np.linalg.norm(axis)
         else:   # a unit of location moves the head along P's (scaled) axis
@@ -230,8 +231,14 @@ class ChainModel:
         for bone, stage, location_axis, first_of_bone in self._point_plan:
             if stage >= 0:
                 if first_of_bone:
-                    axes = self._euler_axes(to_camera_linear @ frames[bone].to_3x3(), angles[bone], bone)
+                    frame = to_camera_linear @ frames[bone].to_3x3()
+                    axes = self._euler_axes(frame, angles[bone], bone)
                     lever = to_camera @ (target - world @ matrices[bone].translation)
+                    if frame.determinant() < 0.0:
+                        # the motion is M ((P - p) x w) = det(M) (M (P - p)) x (M w) for the camera's
+                        # rotation M, and w turns around in a mirrored bone frame: the two signs
+                        # together are the sign of det(M W F)
+                        lever = -lever
                 motions.append(lever.cross(axes[stage])[:])
             else:
                 motions.append((-(to_camera_linear @ frames[0].to_3x3()).col[location_axis])[:])
@@ -263,16 +270,20 @@ class ChainModel:
         matrices, frames, eulers, (_, _, _, origin, to_camera) = self._forward(state)
         world = self._world
         linear_world = self._world_linear
+        handedness = 1.0 if to_camera.determinant() >= 0.0 else -1.0     # w is an axial vector
         columns = []
         bone_axes, levers = {}, {}
         for bone, stage, location_axis in self._plan:
             if stage >= 0:
                 axes = bone_axes.get(bone)
                 if axes is None:
-                    axes = bone_axes[bone] = self._euler_axes(linear_world @ frames[bone].to_3x3(), eulers[bone], bone)
+                    frame = linear_world @ frames[bone].to_3x3()
+                    axes = bone_axes[bone] = self._euler_axes(frame, eulers[bone], bone)
+                    if frame.determinant() < 0.0:     # a mirrored frame: a positive angle turns the other way
+                        axes = bone_axes[bone] = tuple(-a for a in axes)
                     levers[bone] = origin - world @ matrices[bone].translation
                 axis = axes[stage]
-                columns.append((*(to_camera @ axis.cross(levers[bone])), *(to_camera @ axis)))
+                columns.append((*(to_camera @ axis.cross(levers[bone])), *(to_camera @ axis * handedness)))
             else:   # a unit of location moves the root's head along P's (scaled) axis
                 axis = (linear_world @ frames[0].to_3x3()).col[location_axis]
                 columns.append((*(to_camera @ axis), 0.0, 0.0, 0.0))

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, servo_step
 from ..servo.approach import approach_step, viewing_distance
-from .chain import build_chain
+from .chain import build_chain, check_even_scale
 from .errors import RigError
 from .keys import fcurves_of
 from .kinematics import ChainModel, chain_jacobian
@@ -140,6 +140,7 @@ class RigSession:
         self._chosen = None                   # the targets a behaviour chose last step
         self.reader = None                    # the targets read once (``freeze_targets``), else every step
         self.static_root = False              # the root's frame is fixed (``root_motion``): read it once
+        self._frames_checked = False          # ``check_frames`` done
 
     def freeze_targets(self):
         """Read the targets' settings once from now on (a bake: they cannot change meanwhile)."""
@@ -205,10 +206,18 @@ class RigSession:
         if self.motion is not None:
             self.motion.reset()
 
+    def check_frames(self, depsgraph):
+        """``chain.check_even_scale`` on the depsgraph's chain, once per session."""
+        if not self._frames_checked:
+            check_even_scale(self.chain, self.chain.armature.evaluated_get(depsgraph),
+                             self.chain.camera.evaluated_get(depsgraph))
+            self._frames_checked = True
+
     def ensure_model(self, depsgraph):
         """The ``ChainModel`` (built from the depsgraph on first use), its root's frame read from the
         depsgraph unless it is fixed (``static_root``)."""
         if self.model is None:
+            self.check_frames(depsgraph)
             armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated_chain(self.chain, depsgraph)
             self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
         if not self.static_root:
@@ -219,6 +228,7 @@ class RigSession:
         if use_model:
             J, R_wc, origin, _ = self.ensure_model(depsgraph).jacobian(state)
             return J, R_wc, origin
+        self.check_frames(depsgraph)
         armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
         return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
 

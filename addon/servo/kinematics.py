@@ -8,7 +8,10 @@ this module turns those into the 6 x n matrix J whose columns are camera twists
     revolute DoF i:   w = a_i,  v = a_i x (c - p_i)
     prismatic DoF i:  w = 0,    v = a_i
 
-with c the camera origin and both vectors rotated into the camera frame by R_wc^T.
+with c the camera origin and both vectors rotated into the camera frame by R_wc^T (w, an
+axial vector, also changes sign when the camera frame is mirrored). A revolute axis a_i is the
+joint's angular velocity direction: for a bone whose frame is mirrored (a negative scale),
+the rig layer gives it turned around.
 """
 
 import numpy as np
@@ -49,8 +52,15 @@ def camera_twist_jacobian(axes, pivots, prismatic, camera_rotation, camera_origi
         angular[prismatic] = 0.0
     J = np.empty((6, len(axes)))
     J[:3] = camera_rotation.T @ linear.T
-    J[3:] = camera_rotation.T @ angular.T
+    # w is an axial vector: in a mirrored camera frame (det -1) its components change sign too
+    J[3:] = (camera_rotation.T @ angular.T) * _handedness(camera_rotation)
     return J
+
+
+def _handedness(rotation):
+    """+1 for a right-handed frame (columns x, y, z), -1 for a mirrored one."""
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
+    return 1.0 if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) >= 0.0 else -1.0
 
 
 def task_jacobian(interaction, jacobian):

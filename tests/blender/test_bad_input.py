@@ -97,3 +97,22 @@ def test_no_target_and_empty_range(empty_scene):
     for o in bpy.context.selected_objects:
         o.select_set(False)
     refused(bpy.ops.eye_servo.target_add, "Select the objects", armature)
+
+
+@pytest.mark.parametrize("where", ["armature", "parent bone"])
+def test_unevenly_scaled_chain(empty_scene, where):
+    # the joints would not turn the eye rigidly: J (eq. 5) would not be what Blender shows
+    armature, camera, ball = rig_with_ball(empty_scene)
+    if where == "armature":
+        armature.scale = (1.0, 1.0, 1.6)
+        words = "armature 'Rig' is scaled unevenly"
+    else:
+        armature.pose.bones["neck"].scale = (1.0, 1.5, 0.8)
+        words = "bone 'neck' is scaled unevenly"
+    bpy.context.view_layer.update()
+    refused(bpy.ops.eye_servo.bake, words, armature, frame_start=1, frame_end=10)
+    refused(bpy.ops.eye_servo.step, words, armature)
+    armature.scale = (-1.3, 1.3, 1.3) if where == "armature" else (1.0, 1.0, 1.0)     # mirrored, even: fine
+    armature.pose.bones["neck"].scale = (1.2, 1.2, 1.2)
+    bpy.context.view_layer.update()
+    assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=10) == {"FINISHED"}

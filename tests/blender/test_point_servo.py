@@ -38,6 +38,9 @@ def _scene(case):
         start, end = (1.6, -0.6, 2.4), (-1.7, -0.5, 0.6)      # far to the sides: the joints reach their limits
     elif case == "root translation":
         settings.use_root_translation = True
+    elif case == "mirrored armature":
+        armature.scale = (-1.0, 1.0, 1.0)                    # a left-handed copy of the character
+        start, end = (-0.75, -1.5, 1.9), (0.1, -1.4, 1.5)
     _key(ball, "location", FRAMES[0], start)
     _key(ball, "location", FRAMES[1], end)
     scene.frame_set(FRAMES[0])
@@ -53,7 +56,8 @@ def _bake(case, point_loop):
     return bake, channel_key_state(armature)
 
 
-CASES = ["redundancy, feed-forward", "gradient", "no avoidance, weights", "limits reached", "root translation"]
+CASES = ["redundancy, feed-forward", "gradient", "no avoidance, weights", "limits reached", "root translation",
+         "mirrored armature"]
 
 
 @pytest.mark.parametrize("case", CASES)

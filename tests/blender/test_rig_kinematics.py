@@ -35,9 +35,12 @@ def setup_chain(scene, modes, root="spine", translation=False):
 
 @pytest.mark.parametrize("modes", [("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), ("QUATERNION", "YZX", "XYZ", "XYZ")])
 @pytest.mark.parametrize("translation", [False, True])
-def test_jacobian_matches_blender_depsgraph(empty_scene, modes, translation):
+@pytest.mark.parametrize("scale", [(1.0, 1.0, 1.0), (-1.0, 1.0, 1.0), (0.5, 0.5, -0.5)])
+def test_jacobian_matches_blender_depsgraph(empty_scene, modes, translation, scale):
+    # a mirrored armature (negative scale) turns its joints the other way round in the world
     scene = empty_scene
     armature, camera, chain = setup_chain(scene, modes, root="hips" if translation else "spine", translation=translation)
+    armature.scale = scale
     rng = np.random.default_rng(1)
     state = ChainState.read(chain)
     state.q = rng.uniform(-0.4, 0.4, chain.size)
@@ -64,9 +67,11 @@ def test_jacobian_matches_blender_depsgraph(empty_scene, modes, translation):
     state.write()
 
 
-def mixed_chain_model(scene):
+def mixed_chain_model(scene, scale=(1.0, 1.0, 1.0)):
     """A chain of mixed rotation modes and Euler orders with the root's translation, its state, its ChainModel."""
     armature, camera, chain = setup_chain(scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
+    armature.scale = scale
+    bpy.context.view_layer.update()
     state = ChainState.read(chain)
     world, matrices, cam_world, locations, scales, parent = evaluated_chain(chain, bpy.context.evaluated_depsgraph_get())
     return chain, state, ChainModel(chain, world, parent, matrices, cam_world, locations, scales)
@@ -86,10 +91,12 @@ def test_model_forward_kinematics_matches_blender(empty_scene):
         np.testing.assert_allclose(model.camera_world(ours), cam_world, atol=1e-5)   # float32 evaluation
 
 
-def test_model_jacobian_matches_the_depsgraph_one(empty_scene):
+@pytest.mark.parametrize("scale", [(1.0, 1.0, 1.0), (-1.0, 1.0, 1.0)])
+def test_model_jacobian_matches_the_depsgraph_one(empty_scene, scale):
     """The bake's own kinematics (stacked rotations) give the J, camera frame and origin that the
-    pose matrices Blender evaluated give, for mixed rotation modes, Euler orders and the root's translation."""
-    chain, state, model = mixed_chain_model(empty_scene)
+    pose matrices Blender evaluated give, for mixed rotation modes, Euler orders and the root's
+    translation, on a plain and on a mirrored armature."""
+    chain, state, model = mixed_chain_model(empty_scene, scale)
     rng = np.random.default_rng(5)
     for _ in range(8):
         state.q = rng.uniform(-0.6, 0.6, chain.size)
