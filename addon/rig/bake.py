@@ -18,6 +18,8 @@ end, in bulk, and only replace the chain's keys inside the range
 as custom properties (``live.py``).
 """
 
+import weakref
+
 import numpy as np
 from mathutils import Matrix
 
@@ -48,6 +50,8 @@ class Bake:
         self.armature = armature
         self._unmute = None
         baking.add(armature.as_pointer())    # the live handler keeps off this rig from now (the checks change frame)
+        # a bake dropped unfinished (a script's) gives the rig back to the live handler when it goes
+        self._finalizer = weakref.finalize(self, baking.discard, armature.as_pointer())
         try:
             self._prepare(frame_start, frame_end, depsgraph_of, exact, layer, point_loop)
         except BaseException:
@@ -297,6 +301,7 @@ class Bake:
     def _release(self):
         """Undo what the bake holds while it runs (the muted gaze track, the live handler's exclusion)."""
         self._unmute_layer()
+        self._finalizer.detach()
         baking.discard(self.armature.as_pointer())
 
     def finish(self):

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import List
 
 import numpy as np
+from mathutils import Matrix
 
 from .errors import RigError
 
@@ -155,47 +156,64 @@ EVEN_SCALE_TOLERANCE = 1e-3
 
 
 def _uneven(matrix):
-    """The column lengths of a 3x3 matrix when they differ or the columns are not orthogonal, else None."""
-    columns = np.array(matrix, dtype=float).reshape(3, 3).T
-    lengths = np.linalg.norm(columns, axis=1)
-    if lengths.min() <= 0.0:
+    """The column lengths of a mathutils 3x3 matrix when they differ or the columns are not
+    orthogonal, else None."""
+    x, y, z = matrix.col
+    lengths = (x.length, y.length, z.length)
+    longest = max(lengths)
+    if min(lengths) <= EVEN_SCALE_TOLERANCE * longest:
         return lengths
-    unit = columns / lengths[:, None]
-    cosines = np.abs(unit @ unit.T - np.eye(3)).max()
-    if lengths.max() - lengths.min() > EVEN_SCALE_TOLERANCE * lengths.max() or cosines > EVEN_SCALE_TOLERANCE:
+    cosines = max(abs(x.dot(y)) / (lengths[0] * lengths[1]), abs(y.dot(z)) / (lengths[1] * lengths[2]),
+                  abs(z.dot(x)) / (lengths[2] * lengths[0]))
+    if longest - min(lengths) > EVEN_SCALE_TOLERANCE * longest or cosines > EVEN_SCALE_TOLERANCE:
         return lengths
     return None
 
 
+def _scales(values):
+    return f"x {values[0]:.3g}, y {values[1]:.3g}, z {values[2]:.3g}"
+
+
 def check_even_scale(chain, armature, camera):
-    """RigError when the frame a turning chain bone turns in is scaled unevenly or sheared (the
-    armature's scale, a parent bone's pose scale): its joints would then not move the eye
-    rigidly, which the servo's J (eq. 5) assumes; or when the eye camera's frame is sheared. A
-    uniform scale and a mirror (negative scale) are fine. ``armature`` and ``camera``: the
-    chain's, as the depsgraph evaluated them."""
-    names = chain.bones
-    turning = {names[d.bone] for d in chain.dofs if d.kind == "ROTATION"}
-    world = np.array(armature.matrix_world)[:3, :3]
+    """RigError when a turning chain bone's joints would not move the eye rigidly, which the
+    servo's J (eq. 5) assumes: the frame it turns in is scaled unevenly or sheared (the
+    armature's scale, a scale the bone inherits), or it has a negative or zero scale of its own
+    (its Limit Rotation then rebuilds it without the mirror); or when the eye camera's frame is
+    sheared. A uniform scale and a mirrored armature (negative object scale) are fine.
+    ``armature`` and ``camera``: the chain's, as the depsgraph evaluated them."""
+    world = armature.matrix_world.to_3x3()
     scale = _uneven(world)
     if scale is not None:
-        raise RigError(f"the armature '{armature.name}' is scaled unevenly (x {scale[0]:.3g}, y {scale[1]:.3g}, "
-                       f"z {scale[2]:.3g}): its joints would not turn the eye rigidly. Apply its scale "
-                       "(Object > Apply > Scale) or give it the same scale on every axis")
+        raise RigError(f"the armature '{armature.name}' is scaled unevenly ({_scales(scale)}): its joints would not "
+                       "turn the eye rigidly. Apply its scale (Object > Apply > Scale) or give it the same scale on "
+                       "every axis")
     pose = armature.pose.bones
-    for name in names:
-        parent = pose[name].parent
-        if name not in turning or parent is None:
+    turning = {chain.bones[d.bone] for d in chain.dofs if d.kind == "ROTATION"}
+    for name in chain.bones:
+        pose_bone = pose[name]
+        own = tuple(pose_bone.scale)
+        if min(own) <= 0.0:
+            raise RigError(f"bone '{name}' has a {'zero' if min(own) == 0.0 else 'negative'} scale ({_scales(own)}): "
+                           "give the chain's bones positive scales (to mirror the character, scale the armature "
+                           "object instead)")
+        if name not in turning:
             continue
-        scale = _uneven(world @ np.array(parent.matrix)[:3, :3])
+        # the frame the bone turns in: its pose matrix without its own rotation and scale
+        frame = world @ pose_bone.matrix.to_3x3() @ Matrix.Diagonal([1.0 / v for v in own])
+        scale = _uneven(frame)
         if scale is not None:
-            raise RigError(f"bone '{parent.name}' is scaled unevenly (x {scale[0]:.3g}, y {scale[1]:.3g}, "
-                           f"z {scale[2]:.3g} in the world), so bone '{name}' below it would not turn the eye "
-                           "rigidly: give it the same scale on every axis")
-    columns = np.array(camera.matrix_world)[:3, :3].T
-    unit = columns / np.maximum(np.linalg.norm(columns, axis=1), 1e-300)[:, None]
-    if np.abs(unit @ unit.T - np.eye(3)).max() > EVEN_SCALE_TOLERANCE:
+            above = f"bone '{pose_bone.parent.name}' and the bones above it" if pose_bone.parent else "the armature"
+            raise RigError(f"bone '{name}' turns in a frame scaled unevenly ({_scales(scale)} in the world) by the "
+                           f"scale of {above}, so its joints would not turn the eye rigidly: give them the same scale "
+                           "on every axis")
+    if _uneven_angles(camera.matrix_world.to_3x3()):
         raise RigError(f"the eye camera '{camera.name}' is sheared (its axes are not square to each other, by an "
                        "unevenly scaled parent): give the eye bone and the camera the same scale on every axis")
+
+
+def _uneven_angles(matrix):
+    x, y, z = (c.normalized() for c in matrix.col)
+    return max(abs(x.dot(y)), abs(y.dot(z)), abs(z.dot(x))) > EVEN_SCALE_TOLERANCE
 
 
 def build_chain(armature, settings):

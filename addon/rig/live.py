@@ -46,9 +46,10 @@ baking = set()
 
 
 def reset():
-    """Forget every live rig (file load, unregister)."""
+    """Forget every live rig and every bake in progress (file load, unregister)."""
     _rigs.clear()
     _reported.clear()
+    baking.clear()
 
 
 def settings_signature(armature):

@@ -8,6 +8,8 @@ the hemisphere of the previous value and Euler angles compatible with the previo
 so keyed curves do not flip.
 """
 
+import math
+
 import numpy as np
 from mathutils import Euler, Matrix, Quaternion
 
@@ -46,8 +48,15 @@ def channel_values(rotation, mode, previous=None):
             quaternion.make_compatible(Quaternion(previous))
         return tuple(quaternion)
     if mode == "AXIS_ANGLE":
-        axis, angle = matrix.to_quaternion().to_axis_angle()
-        return (angle, axis[0], axis[1], axis[2])
+        # from the quaternion by atan2: mathutils' to_axis_angle takes acos(w) in single precision
+        # and loses small angles (1e-3 rad came out as 0.00098, with an axis not of unit length)
+        w, x, y, z = matrix.to_quaternion()
+        length = math.sqrt(x * x + y * y + z * z)
+        if length < 1e-12:
+            return (0.0, 0.0, 1.0, 0.0)                   # no rotation: Blender's default axis (Y)
+        if w < 0.0:
+            w, x, y, z = -w, -x, -y, -z
+        return (2.0 * math.atan2(length, w), x / length, y / length, z / length)
     if previous is not None:
         return tuple(matrix.to_euler(mode, Euler(previous, mode)))
     return tuple(matrix.to_euler(mode))

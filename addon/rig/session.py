@@ -140,7 +140,6 @@ class RigSession:
         self._chosen = None                   # the targets a behaviour chose last step
         self.reader = None                    # the targets read once (``freeze_targets``), else every step
         self.static_root = False              # the root's frame is fixed (``root_motion``): read it once
-        self._frames_checked = False          # ``check_frames`` done
 
     def freeze_targets(self):
         """Read the targets' settings once from now on (a bake: they cannot change meanwhile)."""
@@ -207,11 +206,9 @@ class RigSession:
             self.motion.reset()
 
     def check_frames(self, depsgraph):
-        """``chain.check_even_scale`` on the depsgraph's chain, once per session."""
-        if not self._frames_checked:
-            check_even_scale(self.chain, self.chain.armature.evaluated_get(depsgraph),
-                             self.chain.camera.evaluated_get(depsgraph))
-            self._frames_checked = True
+        """``chain.check_even_scale`` on the depsgraph's chain (the own kinematics call it once, when
+        they are made: they keep the bones' scales; the depsgraph path every step)."""
+        check_even_scale(self.chain, self.chain.armature.evaluated_get(depsgraph), self.chain.camera.evaluated_get(depsgraph))
 
     def ensure_model(self, depsgraph):
         """The ``ChainModel`` (built from the depsgraph on first use), its root's frame read from the

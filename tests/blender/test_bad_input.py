@@ -99,16 +99,19 @@ def test_no_target_and_empty_range(empty_scene):
     refused(bpy.ops.eye_servo.target_add, "Select the objects", armature)
 
 
-@pytest.mark.parametrize("where", ["armature", "parent bone"])
+@pytest.mark.parametrize("where", ["armature", "parent bone", "negative bone scale"])
 def test_unevenly_scaled_chain(empty_scene, where):
     # the joints would not turn the eye rigidly: J (eq. 5) would not be what Blender shows
     armature, camera, ball = rig_with_ball(empty_scene)
     if where == "armature":
         armature.scale = (1.0, 1.0, 1.6)
         words = "armature 'Rig' is scaled unevenly"
-    else:
+    elif where == "parent bone":
         armature.pose.bones["neck"].scale = (1.0, 1.5, 0.8)
-        words = "bone 'neck' is scaled unevenly"
+        words = "bone 'head' turns in a frame scaled unevenly .* by the scale of bone 'neck'"
+    else:                        # Limit Rotation rebuilds such a bone without its mirror
+        armature.pose.bones["neck"].scale = (1.0, 1.0, -1.0)
+        words = "bone 'neck' has a negative scale"
     bpy.context.view_layer.update()
     refused(bpy.ops.eye_servo.bake, words, armature, frame_start=1, frame_end=10)
     refused(bpy.ops.eye_servo.step, words, armature)
@@ -116,3 +119,12 @@ def test_unevenly_scaled_chain(empty_scene, where):
     armature.pose.bones["neck"].scale = (1.2, 1.2, 1.2)
     bpy.context.view_layer.update()
     assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=10) == {"FINISHED"}
+
+
+def test_a_bone_that_does_not_inherit_an_uneven_scale_is_fine(empty_scene):
+    armature, camera, ball = rig_with_ball(empty_scene)
+    armature.pose.bones["hips"].scale = (1.0, 1.4, 0.8)       # above the chain (root: spine)...
+    armature.data.bones["spine"].inherit_scale = "NONE"       # ...but spine turns in a frame of its own
+    bpy.context.view_layer.update()
+    assert bpy.ops.eye_servo.step() == {"FINISHED"}
+    assert armature.eye_servo.status == ""

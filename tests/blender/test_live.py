@@ -141,3 +141,20 @@ def test_a_bake_s_checks_do_not_servo_a_live_recording_rig(empty_scene):
     assert channel_key_state(armature) == {}      # nothing recorded meanwhile
     np.testing.assert_array_equal(pose_of(armature), rest)
     bake.cancel()
+
+
+def test_a_bake_dropped_unfinished_gives_the_rig_back_to_the_live_handler(empty_scene):
+    import gc
+    import importlib
+    bake_module = importlib.import_module("eye_servo.addon.rig.bake")
+    live = importlib.import_module("eye_servo.addon.rig.live")
+    armature, camera, ball = rig_with_ball(empty_scene)
+    bake = bake_module.Bake(empty_scene, armature, 1, 10, bpy.context.evaluated_depsgraph_get)
+    bake.advance()
+    assert armature.as_pointer() in live.baking
+    del bake                                       # a script's bake, neither finished nor cancelled
+    gc.collect()
+    assert armature.as_pointer() not in live.baking
+    live.baking.add(12345)                         # a modal bake cut short by loading a file
+    live.reset()                                   # (what the load_post handler calls)
+    assert not live.baking

@@ -147,3 +147,21 @@ def test_channel_table_gives_what_channels_gives_frame_by_frame(empty_scene):
     for column, k in zip(columns, range(len(paths))):
         rows = np.array([frame[k][1] for frame in expected])
         np.testing.assert_allclose(column, rows, atol=5e-6)      # mathutils works in float32
+
+
+def test_small_axis_angle_rotations_keep_their_angle():
+    # mathutils' to_axis_angle loses them (1e-3 rad gave 0.00098 with an axis of length 0.0005)
+    from mathutils import Euler
+    from addon.rig.pose import channel_values
+    for angle in (1e-2, 1e-3, 1e-4, 1e-6):
+        for axis in ((1.0, 0.0, 0.0), (0.0, 0.6, 0.8)):
+            k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+            rotation = Matrix((np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k).tolist())   # Rodrigues
+            value, *unit = channel_values(rotation, "AXIS_ANGLE")
+            assert abs(value - angle) <= 1e-4 * angle, (angle, value)        # (the matrix is single precision)
+            assert abs(np.linalg.norm(unit) - 1.0) < 1e-9
+            if angle >= 1e-4:
+                np.testing.assert_allclose(unit, axis, atol=2e-3)
+    assert channel_values(Euler((0.0, 0.0, 0.0)).to_matrix(), "AXIS_ANGLE") == (0.0, 0.0, 1.0, 0.0)
+    value, *unit = channel_values(Euler((0.0, 0.0, 3.5)).to_matrix(), "AXIS_ANGLE")   # the shorter way round
+    assert abs(value - (2 * np.pi - 3.5)) < 1e-5 and np.allclose(unit, (0.0, 0.0, -1.0), atol=1e-6)
