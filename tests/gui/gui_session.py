@@ -431,9 +431,10 @@ def session(args, results):
               np.all(ray_px <= 1.0), f"ray {ray.round(4).tolist()}, error {ray_px.round(3).tolist()} px")
     region_3d.view_camera_zoom, region_3d.view_camera_offset = 0.0, (0.0, 0.0)
 
-    # 5. Bake from the panel's button (the modal bake, progress in the status bar). Over 600
-    # frames: the bake is fast enough that 120 frames can end before a poll sees it running.
-    scene.frame_end = 600
+    # 5. Bake from the panel's button (the modal bake, progress in the status bar). Over 6000
+    # frames: on the one-point loop the bake is fast enough (about 40 us a frame) that 600 frames
+    # end within the first 30 ms step of the modal operator, before a poll sees it running.
+    scene.frame_end = 6000
     ui = region_of(area, "UI")
     move(ui.x + ui.width // 2, ui.y + ui.height // 2)
     yield 0.05
