@@ -411,7 +411,9 @@ BREAKDOWN_TARGETS = [
     (f"{RIG}.pose", "ChainState.write"), (f"{RIG}.pose", "ChainState.channels"), (f"{RIG}.pose", "ChainState.read"),
     (f"{RIG}.bake", "replace_keys"), (f"{RIG}.bake", "replace_channel_keys"), (f"{RIG}.bake", "write_error_properties"),
     (f"{RIG}.live", "replace_keys"), (f"{RIG}.live", "replace_channel_keys"),
-    (f"{RIG}.point_servo", "PointServo.advance"), (f"{RIG}.point_servo", "plain_main_step"),
+    (f"{RIG}.point_servo", "PointServo.advance"), (f"{RIG}.point_servo", "PointServo.step"),
+    (f"{RIG}.point_servo", "PointServo.chain_state"), (f"{RIG}.live", "_point_step"),
+    (f"{RIG}.session", "RigSession.ensure_model"), (f"{RIG}.point_servo", "plain_main_step"),
     (f"{RIG}.point_servo", "point_rows"), (f"{RIG}.point_servo", "servo_step"),
     (f"{RIG}.kinematics", "ChainModel.point_motion"), (f"{RIG}.kinematics", "ChainModel.camera_point"),
 ]
