@@ -17,7 +17,8 @@
   native: Damped Track on the same 6 bones (``RIGIFY_TRACK``). Rigify is enabled for each build
   (factory settings disable it) and disabled before exit, with the add-on unregistered.
 
-Each side runs on its own fresh scene (factory settings, rebuilt), best of 3 runs. Extra
+Each side runs on its own fresh scene (factory settings, rebuilt), best of 5 runs, the two
+sides taking turns (this machine runs faster and slower by spells of a few seconds). Extra
 lines start with ``#``: Blender's version, whether our bake used its own kinematics (the
 model path) or the depsgraph and whether it changed frame every frame (it does not when the
 targets move by their own F-Curves, ``addon/rig/trajectory.py``), the operator's report, and
@@ -44,7 +45,7 @@ if ROOT not in sys.path:
 import bpy  # noqa: E402
 
 FRAMES = (1, 250)
-RUNS = 3
+RUNS = 5
 #: Per rig: why our bake changed frame every frame (None: it did not).
 FRAME_REASONS = {}
 #: The ball's keys: still 1-40, to BALL_END by 120 (as the demo), then to BALL_LAST by 250.
@@ -477,13 +478,12 @@ class Result:
         self.report = self.blocker = None
         self.ours_curves = self.native_curves = 0
         self.ours_errors = ""
-        for _ in range(RUNS):
+        for _ in range(RUNS):          # interleaved: this machine runs faster and slower by spells
             elapsed, lines, self.blocker, built = time_ours(rig)
             self.ours_times.append(elapsed)
             self.report = next((line for line in lines if "Baked" in line), self.report)
             self.ours_curves = fcurve_count(built.armature)
             self.ours_errors = keyed_error(built.armature)
-        for _ in range(RUNS):
             elapsed, lines, built = time_native(rig)
             self.native_times.append(elapsed)
             self.native_curves = fcurve_count(built.armature)

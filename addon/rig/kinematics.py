@@ -175,10 +175,11 @@ class ChainModel:
             else:
                 self._plan.append((dof.bone, -1, dof.axis))
         # ``point_motion``'s: each DoF marked when it is the first of a run of DoF of its bone (then
-        # the bone's axes are computed), and each bone's order letters with the indices of its angles
+        # the bone's axes are computed)
         self._point_plan = [(bone, stage, axis, stage >= 0 and (i == 0 or self._plan[i - 1][0] != bone or
                                                                 self._plan[i - 1][1] < 0))
                             for i, (bone, stage, axis) in enumerate(self._plan)]
+        # each bone's order letters with the indices of its angles
         self._orders = [(*order, _LETTER[order[1]], _LETTER[order[2]]) for order in self.chain.orders]
 
     def _forward(self, state):
@@ -190,9 +191,12 @@ class ChainModel:
         armature space, as mathutils matrices, for the Euler angles ``eulers`` (bones lists of 3, q order) and the
         root's ``location`` (used when the root translates). The last result is kept (the bake
         measures a pose, then servoes from it next frame): the lists must not change afterwards."""
+        last = self._last
+        if last is not None:
+            last_eulers, last_location = last[0]
+            if (last_eulers is eulers and last_location is location) or last[0] == (eulers, location):
+                return last[1]
         key = (eulers, location)
-        if self._last is not None and self._last[0] == key:
-            return self._last[1]
         matrix = self._parent
         matrices, frames, angles = [], [], []
         locations = self._locations if location is None else [Vector(location), *self._locations[1:]]

@@ -18,7 +18,7 @@ tests/blender/test_point_servo.py checks that both key the same values.
 import numpy as np
 
 from ..servo import ServoError, servo_step
-from ..servo.features import point_rows
+from ..servo.features import point_rows, point_value
 from ..servo.law import plain_main_step, plain_weights
 from .errors import RigError
 from .pose import ChainState
@@ -142,7 +142,11 @@ class PointServo:
         values = q + self.values
         *eulers, location = [[values[a], values[b], values[c]] for a, b, c in self.recipe]
         self.eulers, self.location, self.q = eulers, location, q
-        after, _ = self._seen(model.camera_point(eulers, location if self.moves_root else None, point))
+        try:
+            x, y = point_value(model.camera_point(eulers, location if self.moves_root else None, point))
+        except ServoError as exc:
+            raise RigError(f"{self.label}: {exc}") from None
+        after = [self.weight * (x - self.desired[0]), self.weight * (y - self.desired[1])]
         return eulers, location, error, after
 
     def chain_state(self):

@@ -179,13 +179,14 @@ def test_degenerate_primitives_raise(make):
 
 def test_the_plain_point_rows_are_l_times_j():
     # eq. 4: H = L J, with the point's motion per joint -v - w x X for the joint's camera twist (v, w)
-    from addon.servo.features import point_rows
+    from addon.servo.features import point_rows, point_value
     rng = np.random.default_rng(3)
     for _ in range(TRIALS):
         X = random_visible_point(rng)
         J = rng.normal(size=(6, 7))
         motions = [tuple(-J[:3, i] - np.cross(J[3:, i], X)) for i in range(7)]
         x, y, row_x, row_y = point_rows(tuple(X), motions)
+        assert point_value(tuple(X)) == (x, y)
         feature = point_feature(X)
         np.testing.assert_allclose((x, y), feature.value, rtol=1e-12)
         np.testing.assert_allclose(np.array([row_x, row_y]), feature.interaction @ J, rtol=1e-9, atol=1e-12)
@@ -193,6 +194,8 @@ def test_the_plain_point_rows_are_l_times_j():
                        ((float("nan"), 0.0, 1.0), "NaN"), ((0.0, 0.0, float("inf")), "NaN")):
         with pytest.raises(ServoError, match=words):
             point_rows(bad, [])
+        with pytest.raises(ServoError, match=words):
+            point_value(bad)
         with pytest.raises(ServoError, match=words):
             point_feature(np.array(bad))          # the same words as the general path's feature
 

@@ -51,10 +51,18 @@ def point_rows(point, motions=()):
             raise ServoError("point contains NaN or infinite values")
         raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
     inv_z = 1.0 / Z
-    x, y = X * inv_z, Y * inv_z
+    x, y = X / Z, Y / Z                    # as point_feature
     row_x = [(dX - x * dZ) * inv_z for dX, _, dZ in motions]
     row_y = [(dY - y * dZ) * inv_z for _, dY, dZ in motions]
     return x, y, row_x, row_y
+
+
+def point_value(point):
+    """(x, y) of one 3D point (camera frame) in plain Python: ``point_rows`` without the rows."""
+    X, Y, Z = point
+    if not (Z > MIN_DEPTH and math.isfinite(X + Y + Z)):
+        point_rows(point)                  # raises the words of the case
+    return X / Z, Y / Z
 
 
 def points_feature(points):
