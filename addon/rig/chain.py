@@ -10,7 +10,8 @@ respected).
 
 Limits come from the bone's Limit Rotation (per axis use/min/max, local space) or, where
 it has none, from its IK limits (``use_ik_limit_*``, ``ik_min_*``, ``ik_max_*``); Limit
-Location on the root bounds its translations.
+Location on the root bounds its translations. ``check_even_scale`` refuses a chain whose
+joints would not move the eye rigidly (uneven or sheared scales), as J (eq. 5) assumes.
 """
 
 from dataclasses import dataclass, field
@@ -155,17 +156,21 @@ def check_constraints(armature, names):
 EVEN_SCALE_TOLERANCE = 1e-3
 
 
+def _columns(matrix):
+    """(column lengths, the largest cosine between two columns) of a mathutils 3x3 matrix."""
+    x, y, z = matrix.col
+    lengths = (x.length, y.length, z.length)
+    if min(lengths) <= 0.0:
+        return lengths, 1.0
+    return lengths, max(abs(x.dot(y)) / (lengths[0] * lengths[1]), abs(y.dot(z)) / (lengths[1] * lengths[2]),
+                        abs(z.dot(x)) / (lengths[2] * lengths[0]))
+
+
 def _uneven(matrix):
     """The column lengths of a mathutils 3x3 matrix when they differ or the columns are not
     orthogonal, else None."""
-    x, y, z = matrix.col
-    lengths = (x.length, y.length, z.length)
-    longest = max(lengths)
-    if min(lengths) <= EVEN_SCALE_TOLERANCE * longest:
-        return lengths
-    cosines = max(abs(x.dot(y)) / (lengths[0] * lengths[1]), abs(y.dot(z)) / (lengths[1] * lengths[2]),
-                  abs(z.dot(x)) / (lengths[2] * lengths[0]))
-    if longest - min(lengths) > EVEN_SCALE_TOLERANCE * longest or cosines > EVEN_SCALE_TOLERANCE:
+    lengths, cosine = _columns(matrix)
+    if max(lengths) - min(lengths) > EVEN_SCALE_TOLERANCE * max(lengths) or cosine > EVEN_SCALE_TOLERANCE:
         return lengths
     return None
 
@@ -206,14 +211,9 @@ def check_even_scale(chain, armature, camera):
             raise RigError(f"bone '{name}' turns in a frame scaled unevenly ({_scales(scale)} in the world) by the "
                            f"scale of {above}, so its joints would not turn the eye rigidly: give them the same scale "
                            "on every axis")
-    if _uneven_angles(camera.matrix_world.to_3x3()):
+    if _columns(camera.matrix_world.to_3x3())[1] > EVEN_SCALE_TOLERANCE:
         raise RigError(f"the eye camera '{camera.name}' is sheared (its axes are not square to each other, by an "
                        "unevenly scaled parent): give the eye bone and the camera the same scale on every axis")
-
-
-def _uneven_angles(matrix):
-    x, y, z = (c.normalized() for c in matrix.col)
-    return max(abs(x.dot(y)), abs(y.dot(z)), abs(z.dot(x))) > EVEN_SCALE_TOLERANCE
 
 
 def build_chain(armature, settings):

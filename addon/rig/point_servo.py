@@ -72,18 +72,14 @@ class PointServo:
         """A ``PointServo`` for the bake of ``session`` over ``frames``, or None when its targets
         are not one point or its settings need the general path (which then explains them)."""
         found = single_point(session.reader)
-        if found is None:
+        if found is None or trajectory.frames != list(frames):
             return None
         obj, target = found
-        usable, weights = plain_weights(session.chain.weights, session.chain.size)
-        if not usable:
-            return None
-        if trajectory.frames != list(frames):
-            return None
         points = trajectory.origins(obj)
-        if not np.isfinite(points).all():
-            return None
-        return cls(session, target, weights, points.tolist(), obj)
+        servo = cls.for_target(session, target) if np.isfinite(points).all() else None
+        if servo is not None:
+            servo.points, servo.obj = points.tolist(), obj
+        return servo
 
     def start(self, state):
         """Take the pose ``state`` (a ``ChainState``: the first frame's, measured by the general path)."""
@@ -99,17 +95,21 @@ class PointServo:
         self.recipe = [own[3 * b:3 * b + 3] for b in range(len(self.eulers) + 1)]
         self.values = [value for angles in self.eulers for value in angles] + self.location
 
-    def _seen(self, X, motions=()):
+    def _error(self, x, y):
+        """The task's error e = w (s - s*) of the image point (x, y), as the stacked task weights it."""
+        weight = self.weight
+        return [weight * (x - self.desired[0]), weight * (y - self.desired[1])]
+
+    def _seen(self, X, motions):
+        """(error, rows of H) of the point X (camera frame) moving by ``motions`` per joint."""
         try:
             x, y, row_x, row_y = point_rows(X, motions)
         except ServoError as exc:
             raise RigError(f"{self.label}: {exc}") from None
-        desired_x, desired_y = self.desired
         weight = self.weight
-        if weight == 1.0:
-            return [x - desired_x, y - desired_y], [row_x, row_y]
-        return [weight * (x - desired_x), weight * (y - desired_y)], \
-            [[weight * h for h in row_x], [weight * h for h in row_y]]
+        if weight != 1.0:
+            row_x, row_y = [weight * h for h in row_x], [weight * h for h in row_y]
+        return self._error(x, y), [row_x, row_y]
 
     def advance(self, index, dt):
         """Servo frame ``index`` of a bake's range: (Euler angles, root location, error after the step)."""
@@ -146,8 +146,7 @@ class PointServo:
             x, y = point_value(model.camera_point(eulers, location if self.moves_root else None, point))
         except ServoError as exc:
             raise RigError(f"{self.label}: {exc}") from None
-        after = [self.weight * (x - self.desired[0]), self.weight * (y - self.desired[1])]
-        return eulers, location, error, after
+        return eulers, location, error, self._error(x, y)
 
     def chain_state(self):
         """The pose reached, as a ``ChainState``."""
