@@ -6,11 +6,19 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 EXTENSION_CLI = $(firstword $(wildcard $(VENV)/lib/python3.11/site-packages/bpy/*/scripts/addons_core/bl_pkg/cli/blender_ext.py))
 
-.PHONY: test test-4.2 test-4.5 test-blender build demo scenarios bench venv clean mocap
+.PHONY: test test-4.2 test-4.5 test-blender build demo scenarios bench venv clean mocap sysdeps
 
 venv: $(VENV)/.ready
 
-$(VENV)/.ready: requirements.txt
+# The bpy wheel links libvulkan.so.1 (import fails without it): Debian's libvulkan1, installed when
+# missing and we are root; otherwise say what to install.
+sysdeps:
+	@ldconfig -p 2>/dev/null | grep -q 'libvulkan.so.1 ' || { [ "$$(id -u)" = 0 ] && \
+		{ apt-get update -qq -o DPkg::Lock::Timeout=300 && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq -o DPkg::Lock::Timeout=300 libvulkan1 >/dev/null; }; } || \
+		echo "warning: libvulkan.so.1 is missing (Debian: apt-get install libvulkan1): bpy will not import"
+
+$(VENV)/.ready: requirements.txt | sysdeps
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements.txt
 	touch $@

@@ -1,6 +1,9 @@
 """Benchmark of one step of the servo core (not a test): prints one line per case.
 
-    core n=12 m=8 method=REDUNDANCY us_per_step=37.2
+    core n=12 m=8 method=REDUNDANCY us_per_step=37.2 bare_pinv_us=28.8 ratio=1.29
+
+(bare_pinv_us: the bare step -lambda pinv(H) e of the same size, H = L J included, timed beside it:
+absolute times differ from machine to machine, the ratio less.)
 
 A step is what the frame-change handler runs once a frame after the rig layer has read
 the scene: H = L J from the features' interaction matrices and the chain Jacobian, then
@@ -49,10 +52,28 @@ def time_case(n, m, method, repeats=2000):
     return best * 1e6
 
 
+def time_bare(n, m, repeats=2000):
+    """The bare step -lambda pinv(H) e of the same size (H = L J included): no rank, no limits."""
+    rng = np.random.default_rng(n * 100 + m)
+    cases = [make_case(n, m, rng) for _ in range(16)]
+    index = [0]
+
+    def step():
+        L, J, error, q, limits = cases[index[0] & 15]
+        index[0] += 1
+        -3.0 * (np.linalg.pinv(L @ J) @ error)
+
+    step()
+    return min(timeit.repeat(step, number=repeats, repeat=5)) / repeats * 1e6
+
+
 def main():
     for n, m in CASES:
+        bare = time_bare(n, m)
         for method in METHODS:
-            print(f"core n={n} m={m} method={method} us_per_step={time_case(n, m, method):.1f}", flush=True)
+            ours = time_case(n, m, method)
+            print(f"core n={n} m={m} method={method} us_per_step={ours:.1f} bare_pinv_us={bare:.1f} "
+                  f"ratio={ours / bare:.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -4,11 +4,18 @@ Given H = L J(q) (l x n), the feature error e = s - s* (l,), the joints q and th
 limits, ``servo_step`` returns the joint velocity q' for one step of length dt so that
 the task error decreases as exp(-lambda t):
 
-    e1 = C e,  J1 = C H          (eq. 6; C = U_m^T from the SVD of H, m = rank H)
-    q'1 = J1^+ (-lambda e1 - (1 - lambda dt) C ds/dt)   main task (eq. 1-2)
+    e1 = C e,  J1 = C H          (eq. 6; C = U_m^T, m = rank H; ``split.py``)
+    q'1 = J1^# (-lambda e1 - (1 - lambda dt) C ds/dt)   main task (eq. 1-2)
     q'2 = (I - J1^+ J1) z         a secondary task z of the caller (eq. 1's second term), e.g.
                                   walking toward a target (``approach.py``)
     q'  = q'1 + q'2 + avoidance   NONE, GRADIENT (eq. 7-8) or REDUNDANCY (eq. 9-12)
+
+J1^# is J1^+ wherever the chain can make the image motion (singular values of H D at least
+``conditioning`` x the largest); along a weak direction (an eye translation a spine's rotations
+make only with lever arms of centimetres) it is exact while the step it asks for stays within
+``weak_reach`` (radians a step), and damped just enough beyond (``split.py``). Without it, the
+four corners of a painting on Rigify's spine asked for 0.5 rad a frame, the speed limits
+saturated, and the error jumped from 0.21 to 0.81 (tests/blender/test_convergence.py).
 
 then the final guarantee of ``saturation.py`` (joint and speed limits never crossed).
 
@@ -22,12 +29,10 @@ Per-joint ``weights`` (>= 0) give the weighted pseudo-inverse D (H D)^+ with D =
 (sqrt(w)): a joint of weight 4 moves about twice as readily as one of weight 1, and a
 joint of weight 0 does not move at all.
 
-Speed: one or two independent rows (an image point) are solved by the closed-form inverse
-of the Gram matrix instead of the SVD (``_gram_inverse``), and when such a step is only the main task (nothing
-braked, nothing held at a limit) it is computed in plain Python arithmetic (``plain_main_step``, also called directly on
-lists by the bake's one-point loop), about three times faster than numpy calls on arrays
-this small. Both give the general
-path's result (tests/servo/test_law_paths.py).
+One general step for every task: one eigendecomposition a step (``split.py``). The bake's one-point
+loop calls ``plain_main_step`` on Python lists for the frames where the step is only the main
+task of one well-conditioned point (nothing braked, nothing held, nothing weak); it returns
+the general step's result or None (tests/servo/test_law_paths.py).
 """
 
 import math
@@ -39,7 +44,8 @@ import numpy as np
 
 from .errors import ServoError
 from .limits import JointLimits, gradient_velocity, redundancy_velocity
-from .saturation import BOUND_MARGIN, saturate_in_null_space, step_is_within_limits, velocity_bounds
+from .saturation import BOUND_MARGIN, bounded_least_squares, scale_into_box, step_is_within_limits, velocity_bounds
+from .split import split_task
 
 METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
 
@@ -53,7 +59,9 @@ class ServoSettings:
     gain: lambda (1/s); method: joint-limit avoidance, one of ``METHODS``;
     rho: activation threshold, fraction of each joint's range (eq. 7);
     rho1: REDUNDANCY's stop threshold (eq. 12), 0 < rho1 < rho;
-    alpha: GRADIENT's amplitude (eq. 8); rank_tolerance: relative singular-value cut.
+    alpha: GRADIENT's amplitude (eq. 8); rank_tolerance: relative singular-value cut (the rank m);
+    conditioning: epsilon, the fraction of the largest singular value below which a direction
+    of the task is filtered rather than inverted (``split.py``).
     """
 
     gain: float = 3.0
@@ -62,6 +70,8 @@ class ServoSettings:
     rho1: float = 0.03
     alpha: float = 1.0
     rank_tolerance: float = 1e-6
+    conditioning: float = 1e-1
+    weak_reach: float = 0.01
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -72,6 +82,8 @@ class ServoSettings:
             raise ServoError(f"rho must be between 0 and 0.5, got {self.rho}")
         if not 0.0 <= self.rho1 < self.rho:
             raise ServoError(f"rho1 must be between 0 and rho ({self.rho}), got {self.rho1}")
+        if not 0.0 < self.rank_tolerance <= self.conditioning < 1.0:
+            raise ServoError(f"conditioning must be between the rank tolerance and 1, got {self.conditioning}")
         if not (np.isfinite(self.alpha) and self.alpha >= 0.0):
             raise ServoError(f"alpha must be a non-negative number, got {self.alpha}")
 
@@ -82,7 +94,9 @@ class StepResult(NamedTuple):
     velocity: q' (n,); task_scale: 1 when the whole task was done, less when the
     limits forced it down (0: the task could not move at all); rank: m;
     critical: axes braked by the avoidance method; saturated: axes held at a bound
-    by the final guarantee.
+    by the final guarantee; bent: the limits left no scaled step (task_scale below
+    ``BEND_BELOW``) and the step reduces the error along another direction instead
+    (bounded least squares); damped: how many directions of the task were filtered.
     """
 
     velocity: np.ndarray
@@ -90,6 +104,8 @@ class StepResult(NamedTuple):
     rank: int
     critical: np.ndarray
     saturated: np.ndarray
+    bent: bool = False
+    damped: int = 0
 
 
 def _check(H, error, q, dt, limits, weights, feature_velocity):
@@ -129,32 +145,6 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
     return H, error, q, scale, feature_velocity
 
 
-def _gram_inverse(Hs, tolerance):
-    """((Hs Hs^T)^-1, largest singular value) for one or two well-conditioned rows, else None.
-
-    The closed-form inverse of the 1x1 or 2x2 Gram matrix replaces the SVD nearly every frame;
-    rows whose smallest singular value is within 1e3 x ``tolerance`` of dependent are left to
-    the SVD (the Gram matrix squares their condition number). Then C may be the identity: any
-    orthogonal combination matrix gives the same step.
-    """
-    G = (Hs @ Hs.T).tolist()
-    if len(G) == 1:
-        largest = smallest = G[0][0]
-        inverse = [[1.0 / largest]] if largest > 0.0 else None
-    else:
-        (a, b), (_, c) = G
-        largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
-        det = a * c - b * b
-        smallest = det / largest if largest > 0.0 else 0.0
-        inverse = [[c / det, -b / det], [-b / det, a / det]] if det > 0.0 else None
-    if not math.isfinite(largest):
-        raise ServoError("H contains NaN or infinite values")
-    top = math.sqrt(max(largest, 0.0))
-    if inverse is None or math.sqrt(max(smallest, 0.0)) <= 1e3 * tolerance * top:
-        return None
-    return np.array(inverse), top
-
-
 def plain_weights(weights, n):
     """(usable, the per-joint ``weights`` as a list or None) for ``plain_main_step``: usable False
     when they are not n non-negative finite numbers with a positive sum (the general path
@@ -184,9 +174,9 @@ def _plain_main_step(rows, error, q, dt, limits, settings, weights, feature_velo
     None when the general path is needed.
 
     It is the same arithmetic as the general path takes there: q' = D (H D)^T ((H D)(H D)^T)^-1 r
-    with r = -lambda e - (1 - lambda dt) ds/dt (the Gram path of ``servo_step``), returned only when
-    the general path would return it unchanged: the rows well conditioned (``_gram_inverse``'s
-    test), no axis past its activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY),
+    with r = -lambda e - (1 - lambda dt) ds/dt, returned only when
+    the general path would return it unchanged: the rows well conditioned (no weak direction, ``split.py``),
+    no axis past its activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY),
     and the step within the limits and speed limits. ``weights``: the joint weights w = D^2
     (``plain_weights``), so that q' = W H^T (H W H^T)^-1 r. Any other case, bad input included,
     goes to the general path (which explains bad input in plain words).
@@ -227,7 +217,7 @@ def _plain_main_step(rows, error, q, dt, limits, settings, weights, feature_velo
         largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
         det = a * c - b * b
         if not (largest > 0.0 and det > 0.0) or \
-                math.sqrt(det / largest) <= 1e3 * settings.rank_tolerance * math.sqrt(largest):
+                det / largest < settings.conditioning ** 2 * largest:
             return None
         y0 = (c * rate[0] - b * rate[1]) / det
         y1 = (a * rate[1] - b * rate[0]) / det
@@ -253,35 +243,6 @@ def _plain_main_step(rows, error, q, dt, limits, settings, weights, feature_velo
     return primary
 
 
-def _plain_step(H, error, q, dt, limits, settings, weights, feature_velocity):
-    """``plain_main_step`` on the general path's numpy inputs: a StepResult, or None."""
-    if not (isinstance(H, np.ndarray) and H.ndim == 2 and isinstance(q, np.ndarray) and isinstance(error, np.ndarray)):
-        return None
-    rows, n = H.shape
-    if not (q.shape == (n,) and error.shape == (rows,)):
-        return None
-    usable, weights = plain_weights(weights, n)
-    if not usable:
-        return None
-    if feature_velocity is not None:
-        if not (isinstance(feature_velocity, np.ndarray) and feature_velocity.shape == (rows,)):
-            return None
-        feature_velocity = feature_velocity.tolist()
-    primary = plain_main_step(H.tolist(), error.tolist(), q.tolist(), dt, limits, settings, weights, feature_velocity)
-    if primary is None:
-        return None
-    stopped = np.zeros(n, dtype=bool)
-    return StepResult(np.array(primary), 1.0, rows, stopped, stopped.copy())
-
-
-def _small_step(H, error, q, dt, limits, settings, weights, feature_velocity):
-    """``_plain_step``, or None (the general path) for any input it cannot take as it is."""
-    try:
-        return _plain_step(H, error, q, dt, limits, settings, weights, feature_velocity)
-    except (ArithmeticError, ValueError, TypeError):        # overflow, odd shapes: the general path explains
-        return None
-
-
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,
                secondary_velocity=None):
     """Joint velocity q' for one step of length dt (see the module docstring).
@@ -291,55 +252,27 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     """
     if limits is None:
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
-    if secondary_velocity is None and getattr(H, "ndim", 0) == 2 and len(H) <= 2:
-        small = _small_step(H, error, q, dt, limits, settings, weights, feature_velocity)
-        if small is not None:
-            return small
     H, error, q, scale, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
     n = q.size
     gain = settings.gain
-
     Hs = H if scale is None else H * scale
     rate = -gain * error
     if feature_velocity is not None:
         rate -= (1.0 - gain * dt) * feature_velocity
-    l = H.shape[0]
-    gram = _gram_inverse(Hs, settings.rank_tolerance) if l <= 2 and l < n else None
-    if gram is not None:                                   # C = I, J1 = H
-        inverse, _ = gram
-        m, task_rate, J1 = l, rate, H
-        primary = Hs.T @ (inverse @ rate)
-        kernel = None                                      # the projector on Ker, made if needed
-    else:
-        try:
-            U, singular, Vt = np.linalg.svd(Hs, full_matrices=True)
-        except np.linalg.LinAlgError:
-            singular = None
-        if singular is None or not math.isfinite(singular[0]):
-            raise ServoError("H contains NaN or infinite values")
-        if singular[0] < 1e-12:
-            raise ServoError("the task does not depend on the chain's joints (H is zero): nothing the chain does changes what the eye sees")
-        cut = settings.rank_tolerance * singular[0]
-        m = singular.size if singular[-1] > cut else int(np.count_nonzero(singular > cut))   # sorted: full rank?
-        C = U[:, :m].T                                     # eq. 6
-        task_rate = C @ rate                               # wanted d e1 / dt
-        primary = Vt[:m].T @ (task_rate / singular[:m])    # (J1 D)^+ d e1/dt, scaled coordinates
-        J1 = None
-        kernel = Vt[m:].T                                  # orthonormal basis of Ker, scaled coordinates
+    split = split_task(Hs, settings.rank_tolerance, settings.conditioning)
+    m = split.rank
+    primary, _ = split.solve(rate, settings.weak_reach / dt)   # (J1 D)^# d e1/dt, scaled coordinates
+    kernel = split.kernel                                  # orthonormal basis of Ker J1 D (n x n-m)
     if scale is not None:
         primary *= scale
-
-    def projector():                                       # the Gram path's kernel: P = I - Hs^+ Hs
-        return np.eye(n) - Hs.T @ (inverse @ Hs)
+    scaled_kernel = None if m == n else (kernel if scale is None else scale[:, None] * kernel)
 
     wanted = None                                          # the caller's secondary task, in Ker J1
     if secondary_velocity is not None:
         z = np.asarray(secondary_velocity, dtype=float)
         if z.shape != (n,) or not math.isfinite(float(z.sum())):
             raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
-        if m < n:                                          # weighted projector D K K^T D^-1 on Ker J1
-            if kernel is None:
-                kernel = projector()
+        if m < n:                                          # weighted projector D E E^T D^-1 on Ker J1
             unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
             wanted = kernel @ (kernel.T @ unscaled)
             if scale is not None:
@@ -347,18 +280,11 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
 
     secondary = None
     critical = None
-    moving = primary if wanted is None else primary + wanted
     if settings.method == "REDUNDANCY":
-        if m == n:
-            scaled = None
-        elif kernel is None:                               # made only if an axis is critical
-            scaled = projector if scale is None else (lambda: scale[:, None] * projector())
-        else:
-            scaled = kernel if scale is None else scale[:, None] * kernel
-        secondary, critical = redundancy_velocity(q, moving, scaled, limits, settings.rho, settings.rho1, dt)
+        moving = primary if wanted is None else primary + wanted
+        secondary, critical = redundancy_velocity(q, moving, scaled_kernel, limits, settings.rho, settings.rho1, dt)
     elif settings.method == "GRADIENT" and m < n:
-        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain,
-                                      (projector if kernel is None else kernel, scale))
+        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (kernel, scale))
     if wanted is not None:
         secondary = wanted if secondary is None else wanted + secondary
     velocity = primary if secondary is None else primary + secondary
@@ -366,9 +292,39 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         critical = np.zeros(n, dtype=bool)
 
     if step_is_within_limits(q, velocity, limits, dt):
-        return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool))
+        return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak)
     lower, upper = velocity_bounds(q, limits, dt)
-    velocity, s, saturated = saturate_in_null_space(
-        C @ H if J1 is None else J1, task_rate, np.zeros(n) if secondary is None else secondary,
-        np.ones(n) if scale is None else scale, lower, upper)
-    return StepResult(velocity, s, m, critical, saturated)
+    velocity, s, saturated = scale_into_box(primary, secondary, kernel if m < n else None, lower, upper, scale)
+    bent = False
+    if s < BEND_BELOW:
+        velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
+                                                    velocity, s, saturated)
+    return StepResult(velocity, s, m, critical, saturated, bent, split.weak)
+
+
+#: Below this task scale the limits have all but stopped the task along its direction: a step that
+#: reduces the error along another one is taken instead, when it does more (``StepResult.bent``).
+BEND_BELOW = 0.1
+
+
+def _unless_bent(Hs, primary, scale, lower, upper, damping, velocity, s, saturated):
+    """The scaled step, or the bounded least-squares one when its image motion is nearer the task's.
+
+    Both are measured by the distance of their image motion from the law's t = H p: (1 - s) |t| for
+    the scaled step. The bounded least-squares step is never farther from t than standing still.
+    """
+    d = np.ones(primary.size) if scale is None else scale
+    safe = np.where(d > 0.0, d, 1.0)
+    wanted = Hs @ (primary / safe)
+    size = float(np.sqrt(wanted @ wanted))
+    if size == 0.0:
+        return velocity, s, saturated, False
+    other = bounded_least_squares(Hs, wanted, lower, upper, d, damping)
+    achieved = Hs @ (other / safe)
+    miss = achieved - wanted
+    if float(np.sqrt(miss @ miss)) >= (1.0 - s) * size * (1.0 - 1e-9):
+        return velocity, s, saturated, False
+    tolerance = 1e-9 * (1.0 + np.abs(other))
+    held = ((other <= lower + tolerance) | (other >= upper - tolerance)) & (d > 0.0)
+    share = min(max(float(achieved @ wanted) / (size * size), 0.0), 1.0)
+    return other, share, held, True

@@ -4,18 +4,12 @@ Whatever the avoidance method proposed, the joint velocity is made to fit the bo
 lower_i <= q'_i <= upper_i that the position limits (over the step dt) and the speed
 limits allow:
 
-1. saturation in the null space (SNS: Flacco, De Luca, Khatib, IEEE T-RO 31(3), 2015):
-   the joint that overshoots most is held at its bound and the task is redistributed
-   over the others, keeping the avoidance method's null-space motion; when no set of
-   free joints does the whole task, the task velocity is scaled by the largest factor
-   that fits;
-2. when SNS cannot do the whole task, the bounded least-squares velocity (an active-set
-   method): the most of the task the box allows, even if not along its exact
-   direction, so the error still decreases where SNS's greedy choice of joints would
-   stall in a corner of the limits. The better of the two is taken.
-
-The share of the wanted task rate achieved (1: all of it) is reported. A last clip
-guards the bounds in every case.
+the joint that overshoots most is held at its bound through the null space of the task and
+the next one after it (saturation in the null space, SNS: Flacco, De Luca, Khatib, IEEE T-RO
+31(3), 2015), and the task's velocity is scaled by the largest factor s that fits. Every
+candidate is s p + (null-space motion): the task is scaled as a whole, its image motion exactly
+s J1 p, never bent toward another direction. The share s (1: all of it) is reported. A last
+clip guards the bounds in every case (rounding).
 """
 
 import numpy as np
@@ -74,83 +68,93 @@ def _largest_scale(a, b, lower, upper):
     return high if high >= low else -1.0
 
 
-def saturate_in_null_space(task_jacobian, task_rate, secondary, scale, lower, upper, tolerance=1e-10):
-    """SNS: joint velocities within [lower, upper] that do as much of ``task_rate`` as they can.
+#: Smallest eigenvalue of E_S E_S^T inverted as it is (E_S: the kernel's rows of the joints held at
+#: their bounds). Below it the null-space motion that holds those joints is filtered: holding a joint
+#: the task nearly fixes would need a null-space swing 1/sqrt(eigenvalue) times larger than the hold.
+HOLD_CONDITIONING = 1e-2
 
-    ``task_jacobian`` J1 (m x n, full rank), ``task_rate`` the wanted d e1/dt (m,),
-    ``secondary`` a preferred null-space velocity (n,), ``scale`` the per-joint weights
-    D of the weighted pseudo-inverse. Returns (q', progress, saturated mask), progress
-    being the share of the wanted rate achieved along its direction (1: all of it).
 
-    The joint that overshoots most is held at its bound and the task redistributed over
-    the free joints, each candidate scaled by the largest factor that fits. When the
-    free joints can no longer do the whole task, the least-squares share they can do is
-    taken instead (so the error still decreases at a corner of the limits), without the
-    secondary velocity, which is then no longer free of effect on the task.
+def _held_affine(primary, preferred, kernel, scale, held, bounds):
+    """(a, b) with q'(s) = s a + b = s p + w + D E c(s) and q'_k(s) = bound_k for every held joint k.
+
+    c(s) is the smallest null-space combination that holds them (the redundancy scheme's a* = F^+ s of
+    eq. 10-11, made exact): D E E_S^T (E_S E_S^T)^+ (bounds - s p_S - w_S) / d_S, filtered.
+    """
+    if not held:
+        return primary, preferred
+    rows = kernel[held]                                    # E_S (unscaled: rows of norm <= 1)
+    gram = rows @ rows.T
+    if len(held) == 1:
+        g = float(gram[0, 0])
+        inverse = np.array([[1.0 / max(g, HOLD_CONDITIONING)]]) if g > 0.0 else np.zeros((1, 1))
+    else:
+        values, vectors = np.linalg.eigh(gram)
+        inverse = (vectors / np.maximum(values, HOLD_CONDITIONING)) @ vectors.T
+    motion = kernel @ (rows.T @ inverse)                   # n x |S|: null motion per unit hold (unscaled)
+    d = np.ones(len(held)) if scale is None else scale[held]
+    if scale is not None:
+        motion = scale[:, None] * motion
+    motion = motion / d                                    # per unit velocity of the held joints
+    a = primary - motion @ primary[held]
+    b = preferred + motion @ (np.asarray(bounds) - preferred[held])
+    return a, b
+
+
+def scale_into_box(primary, secondary, kernel, lower, upper, scale=None):
+    """The law's velocity made to fit the box [lower, upper], its task scaled as a whole.
+
+    ``primary`` p: the main task's velocity (its image motion is J1 p); ``secondary`` w: the
+    null-space motion the avoidance method and the caller's secondary task want (None: none);
+    ``kernel`` E: an orthonormal basis of Ker J1 D (n x n-m, None when empty); ``scale`` D.
+    Returns (q', s, held mask) with q' = s p + w' + D E c: the task's image motion is exactly
+    s J1 p, never bent, and s in [0, 1] is as large as the box allows. The joint that overshoots
+    most is held at its bound through the null space (SNS: Flacco, De Luca, Khatib, IEEE T-RO
+    31(3), 2015), then the next, while the kernel has room; the wanted null-space motion w is
+    dropped when the task cannot be done whole with it. s = 0 (standing still, within the box)
+    when nothing else fits.
     """
     n = lower.size
-    m = task_jacobian.shape[0]
-    wanted_norm2 = float(task_rate @ task_rate)
-
-    def progress(velocity, s):
-        if wanted_norm2 < 1e-30:
-            return s
-        return float(task_rate @ (task_jacobian @ velocity)) / wanted_norm2
-
-    still = np.minimum(np.maximum(np.zeros(n), lower), upper)
-    best = (still, progress(still, 0.0))
-    saturated = np.zeros(n, dtype=bool)
-    fixed_velocity = np.zeros(n)
-    for use_secondary in (True, False):
-        if not use_secondary and best[1] >= 1.0 - 1e-12:
-            break
-        saturated[:] = False
-        fixed_velocity[:] = 0.0
-        for _ in range(n + 1):
-            free_scale = np.where(saturated, 0.0, scale)
-            u, singular, vt = np.linalg.svd(task_jacobian * free_scale, full_matrices=False)
-            if singular.size == 0 or singular[0] < 1e-12:
-                break
-            rank = int(np.count_nonzero(singular > tolerance * singular[0]))
-            # K = D_free (J1 D_free)^+ : the weighted (least-squares) pseudo-inverse on the free joints
-            K = free_scale[:, None] * (vt[:rank].T @ (u[:, :rank].T / singular[:rank, None]))
-            a = K @ task_rate
-            b = fixed_velocity - K @ (task_jacobian @ fixed_velocity)
-            if use_secondary and rank == m:
-                free_wanted = np.where(saturated, 0.0, secondary)
-                b += free_wanted - K @ (task_jacobian @ free_wanted)
+    movable = np.ones(n, dtype=bool) if scale is None else scale > 0.0
+    if not movable.all():                                  # weight 0: the joint is locked, it stays
+        lower = np.where(movable, lower, np.minimum(lower, 0.0))
+        upper = np.where(movable, upper, np.maximum(upper, 0.0))
+    room = 0 if kernel is None else kernel.shape[1]
+    best_s, best = -1.0, None
+    for preferred in ((secondary, None) if secondary is not None else (None,)):
+        w = np.zeros(n) if preferred is None else preferred
+        held, bounds = [], []
+        for _ in range(room + 1):
+            a, b = _held_affine(primary, w, kernel, scale, held, bounds)
             s = _largest_scale(a, b, lower, upper)
-            if s >= 0.0:
-                candidate = s * a + b
-                achieved = progress(candidate, s)
-                if achieved > best[1] + 1e-12:
-                    best = (candidate, achieved)
-                if s >= 1.0:
-                    break
+            if s > best_s + 1e-12:
+                best_s, best = s, s * a + b
+            if s >= 1.0 or len(held) >= room:
+                break
             velocity = a + b
             over = np.maximum(velocity - upper, lower - velocity)
-            over[saturated] = -np.inf
+            over[held] = -np.inf
+            over[~movable] = -np.inf
             worst = int(np.argmax(over))
             if over[worst] <= 0.0:
                 break
-            saturated[worst] = True
-            fixed_velocity[worst] = upper[worst] if velocity[worst] > upper[worst] else lower[worst]
-    if best[1] < 1.0 - 1e-9:
-        fallback = bounded_least_squares(task_jacobian * scale, task_rate, lower, upper, scale)
-        achieved = progress(fallback, 0.0)
-        if achieved > best[1] + 1e-9:
-            best = (fallback, achieved)
-    velocity = np.minimum(np.maximum(best[0], lower), upper)
+            held.append(worst)
+            bounds.append(upper[worst] if velocity[worst] > upper[worst] else lower[worst])
+        if best_s >= 1.0:
+            break
+    if best is None:
+        best_s, best = 0.0, np.minimum(np.maximum(np.zeros(n), lower), upper)
+    velocity = np.minimum(np.maximum(best, lower), upper)
     tolerance = 1e-9 * (1.0 + np.abs(velocity))
-    held = (velocity <= lower + tolerance) | (velocity >= upper - tolerance)
-    return velocity, min(max(best[1], 0.0), 1.0), held
+    saturated = (velocity <= lower + tolerance) | (velocity >= upper - tolerance)
+    return velocity, min(max(best_s, 0.0), 1.0), saturated & movable
 
 
-def bounded_least_squares(A, b, lower, upper, scale, regularization=1e-8, max_iterations=None):
-    """x in [lower, upper] minimizing |A (x / scale) - b|^2 + eps |x / scale|^2 (active set).
+def bounded_least_squares(A, b, lower, upper, scale, damping, max_iterations=None):
+    """x in [lower, upper] minimizing |A (x / scale) - b|^2 + damping^2 |x / scale|^2 (active set).
 
-    ``A`` is J1 D (columns scaled by ``scale`` D); joints of scale 0 stay still. The small
-    regularization makes the solution unique (the smallest motion among equals).
+    ``A`` is J1 D (columns scaled by ``scale`` D); joints of scale 0 stay still. ``damping`` (the
+    law's epsilon x the largest singular value) keeps the motion as small as the filtered inverse
+    does: a direction the chain can barely produce is not strained for here either.
     Follows Stark and Parker's bounded-variable least squares.
     """
     n = lower.size
@@ -160,8 +164,7 @@ def bounded_least_squares(A, b, lower, upper, scale, regularization=1e-8, max_it
     hi = np.where(movable, upper / safe_scale, 0.0)
     still = np.minimum(np.maximum(0.0, lower), upper) / safe_scale
     y = np.where(movable, np.minimum(np.maximum(0.0, lo), hi), still)
-    weight = np.sqrt(regularization) * max(1.0, float(np.abs(A).max()))
-    augmented = np.vstack([A, weight * np.eye(n)])
+    augmented = np.vstack([A, damping * np.eye(n)])
     target = np.concatenate([b, np.zeros(n)])
     free = movable & (y > lo) & (y < hi)
     for _ in range(max_iterations or 4 * n + 10):

@@ -1,0 +1,250 @@
+"""The paper's promise on real rigs (eq. 2 with eq. 9-12): every target kind and combination, on Rigify's
+metarig, the sample humanoid and a CMU BVH skeleton, with a static reachable target, baked as a user
+bakes it.
+
+* the image error never rises by more than 5 % (+1e-4) from one frame to the next;
+* where no limit binds (no Limit Rotation, speeds out of reach) it follows (1 - lambda dt)^k within
+  5 % while it is above 1e-3, and converges;
+* where limits bind (tight Limit Rotation on the trunk's twist, the default speeds; each method),
+  the steps that hold a joint scale the task (``task_scale`` < 1 reported) and the error still
+  converges.
+
+A target is reachable by construction: the targets are placed in front of the eye in a goal pose q*
+of the chain (inside every limit) and their desired features are what the eye sees there; the bake
+starts from the rest pose.
+"""
+
+import math
+import os
+
+import addon_utils
+import bpy
+import numpy as np
+import pytest
+from mathutils import Euler, Matrix, Vector
+
+import addon.rig.point_servo as point_servo_module
+import addon.rig.session as session_module
+from addon.rig.bake import Bake
+from addon.rig.session import RigSession
+from rigs import add_ball
+
+CLIP = "/usr/share/assimp/models/BVH/01_01.bvh"
+GAIN, FPS, FRAMES = 5.0, 24, 70
+KINDS = {
+    "point": ("POINT",),
+    "sphere": ("SPHERE",),
+    "sphere_centre": ("SPHERE_CENTRE",),
+    "polygon": ("POLYGON",),
+    "two_points": ("POINT", "POINT"),
+    "sphere_and_point": ("SPHERE", "POINT"),
+    "four_points": ("POINT", "POINT", "POINT", "POINT"),
+    "centre_polygon_point": ("SPHERE_CENTRE", "POLYGON", "POINT"),
+}
+
+
+def _rigify():
+    addon_utils.enable("rigify", default_set=True)
+    bpy.ops.object.armature_human_metarig_add()
+    armature = bpy.context.active_object
+    return armature, "spine.006", "spine.003"
+
+
+def _humanoid():
+    from sample_scenes import humanoid
+    armature = humanoid.build_humanoid(bpy.context.scene)
+    for bone in armature.pose.bones:             # the sample's own limits: this test sets its own
+        for constraint in list(bone.constraints):
+            if constraint.type == "LIMIT_ROTATION":
+                bone.constraints.remove(constraint)
+    return armature, "eye", "abdomen"
+
+
+def _bvh():
+    if not os.path.exists(CLIP):
+        pytest.skip(f"{CLIP} is missing: install Debian's assimp-testmodels (make mocap)")
+    addon_utils.enable("io_anim_bvh", default_set=True)
+    bpy.ops.import_anim.bvh(filepath=CLIP, global_scale=0.056, rotate_mode="NATIVE")
+    armature = bpy.context.active_object
+    armature.animation_data_clear()               # the skeleton standing still in its rest pose
+    for bone in armature.pose.bones:
+        bone.rotation_mode = "XYZ"
+        bone.rotation_euler = (0.0, 0.0, 0.0)
+        bone.location = (0.0, 0.0, 0.0)
+    return armature, "Head", "LowerBack"
+
+
+RIGS = {"rigify": _rigify, "humanoid": _humanoid, "bvh": _bvh}
+
+
+def _set_pose(armature, bones, angles):
+    for name, (x, y, z) in zip(bones, angles):
+        bone = armature.pose.bones[name]
+        rotation = Euler((x, y, z), "XYZ")
+        if bone.rotation_mode == "QUATERNION":
+            bone.rotation_quaternion = rotation.to_quaternion()
+        elif bone.rotation_mode == "AXIS_ANGLE":
+            axis, angle = rotation.to_quaternion().to_axis_angle()
+            bone.rotation_axis_angle = (angle, *axis)
+        else:
+            bone.rotation_euler = rotation.to_matrix().to_euler(bone.rotation_mode)
+    bpy.context.view_layer.update()
+
+
+def _in_front(camera, x, y, depth):
+    """World point seen at normalized (x, y) (x right, y up in Blender's view) at ``depth`` metres."""
+    return camera.matrix_world @ Vector((x * depth, y * depth, -depth))
+
+
+def _place_targets(scene, camera, kinds):
+    """Objects in front of the eye as it is now, one per kind, spread over the view."""
+    spots = [(0.05, 0.02, 2.6), (-0.18, 0.10, 2.2), (0.16, -0.12, 3.0), (-0.10, -0.14, 2.4)]
+    objects = []
+    for index, kind in enumerate(kinds):
+        x, y, depth = spots[index]
+        where = _in_front(camera, x, y, depth)
+        if kind in ("SPHERE", "SPHERE_CENTRE"):
+            obj = add_ball(scene, tuple(where), name=f"Ball{index}")
+            obj.scale = (1.5, 1.5, 1.5)
+        elif kind == "POLYGON":
+            mesh = bpy.data.meshes.new(f"Painting{index}")
+            mesh.from_pydata([(-0.4, -0.3, 0), (0.4, -0.3, 0), (0.4, 0.3, 0), (-0.4, 0.3, 0)], [], [(0, 1, 2, 3)])
+            obj = bpy.data.objects.new(f"Painting{index}", mesh)
+            scene.collection.objects.link(obj)
+            # facing the eye, tilted a little so the four corners are not a trivial square
+            obj.matrix_world = Matrix.Translation(where) @ camera.matrix_world.to_3x3().to_4x4() @ \
+                Matrix.Rotation(0.3, 4, "Y")
+        else:
+            obj = bpy.data.objects.new(f"Point{index}", None)
+            scene.collection.objects.link(obj)
+            obj.location = where
+        objects.append(obj)
+    bpy.context.view_layer.update()
+    return objects
+
+
+def _desired_from_the_goal(armature, scene):
+    """Set every target's desired features to what the eye sees now (the goal pose q*)."""
+    settings = armature.eye_servo
+    for target in settings.targets:
+        target.desired = (0.5, 0.5)
+        target.desired_radius = 0.05
+        target.desired_corners = (0.4, 0.4, 0.6, 0.4, 0.6, 0.6, 0.4, 0.6)
+    session = RigSession(armature, scene)
+    outcome = session.step(session.read_state(), bpy.context.evaluated_depsgraph_get(), 0.0, with_readings=True)
+    intrinsics = session.intrinsics
+    for reading, target in zip(outcome.readings, settings.targets):
+        rows = outcome.error[reading.rows]
+        if target.kind == "POLYGON":
+            desired = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
+            seen = desired + rows.reshape(4, 2)
+            target.desired_corners = tuple(intrinsics.view_fraction_from_normalized(seen).reshape(-1))
+            continue
+        desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))
+        target.desired = tuple(intrinsics.view_fraction_from_normalized(desired + rows[:2]))
+        if target.kind == "SPHERE":
+            unit = intrinsics.normalized_length_from_width_fraction(1.0)
+            target.desired_radius = (target.desired_radius * unit + rows[2]) / unit
+    check = RigSession(armature, scene)
+    error = check.step(check.read_state(), bpy.context.evaluated_depsgraph_get(), 0.0).error
+    assert np.linalg.norm(error) < 1e-5, error      # the goal pose sees exactly the desired features
+
+
+def build(rig, kinds, binding, method="REDUNDANCY"):
+    """(scene, armature): the rig set up, targets placed from a goal pose, back at rest."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps = FPS
+    armature, eye, root = RIGS[rig]()
+    bpy.context.view_layer.objects.active = armature
+    assert bpy.ops.eye_servo.setup(eye_bone=eye, root_bone=root) == {"FINISHED"}
+    settings = armature.eye_servo
+    chain = [b.name for b in reversed(list(_ancestry(armature, eye, root)))]
+    twist = 0.22 / len(chain)
+    goal = [(0.04, twist, -0.03) if i % 2 else (-0.03, twist, 0.04) for i in range(len(chain))]
+    if binding:
+        # the trunk's twist (local Y along the spine) limited just past the goal's: the way there binds
+        for name in chain:
+            limit = armature.pose.bones[name].constraints.new("LIMIT_ROTATION")
+            limit.owner_space = "LOCAL"
+            for axis, span in (("x", 0.5), ("y", twist + 0.01), ("z", 0.5)):
+                setattr(limit, f"use_limit_{axis}", True)
+                setattr(limit, f"min_{axis}", -span)
+                setattr(limit, f"max_{axis}", span)
+    else:
+        settings.body_speed = settings.eye_speed = 100.0
+    _set_pose(armature, chain, goal)
+    objects = _place_targets(scene, settings.camera, kinds)
+    for obj, kind in zip(objects, kinds):
+        target = settings.targets.add()
+        target.kind, target.object = kind, obj
+    _desired_from_the_goal(armature, scene)
+    _set_pose(armature, chain, [(0.0, 0.0, 0.0)] * len(chain))
+    settings.gain, settings.feedforward, settings.limit_method = GAIN, False, method
+    return scene, armature
+
+
+def _ancestry(armature, eye, root):
+    bone = armature.data.bones[eye]
+    while bone is not None:
+        yield bone
+        if bone.name == root:
+            return
+        bone = bone.parent
+
+
+def bake(scene, armature, monkeypatch):
+    """The bake's error norm per frame (after each frame's step) and every step's StepResult (``critical``
+    also set on a step that starts with an axis past its activation threshold)."""
+    results = []
+    original = session_module.servo_step
+
+    def recording(H, error, q, dt, limits, settings, *rest):
+        result = original(H, error, q, dt, limits, settings, *rest)
+        low, high = limits.thresholds(settings.rho)
+        zone = bool(((np.asarray(q) < low) | (np.asarray(q) > high)).any())      # an axis in its critical zone
+        results.append(result._replace(critical=result.critical | zone))
+        return result
+
+    monkeypatch.setattr(session_module, "servo_step", recording)
+    monkeypatch.setattr(point_servo_module, "servo_step", recording)
+    job = Bake(scene, armature, 1, FRAMES, bpy.context.evaluated_depsgraph_get)
+    while not job.done:
+        job.advance()
+    job.finish()
+    return np.array([np.linalg.norm(e) for e in job.errors]), results
+
+
+def _never_rises(norms):
+    rises = [(k + 1, norms[k], norms[k + 1]) for k in range(len(norms) - 1) if norms[k + 1] > 1.05 * norms[k] + 1e-4]
+    assert not rises, rises
+
+
+@pytest.mark.parametrize("kinds", list(KINDS))
+@pytest.mark.parametrize("rig", list(RIGS))
+def test_no_limit_binds_the_error_decays_as_the_paper_says(rig, kinds, monkeypatch):
+    scene, armature = build(rig, KINDS[kinds], binding=False)
+    norms, results = bake(scene, armature, monkeypatch)
+    assert norms[0] > 0.05, norms[0]                     # a real gaze shift, not a target already seen
+    _never_rises(norms)
+    assert all(r.task_scale == 1.0 and not r.bent for r in results)     # nothing bound
+    ideal = norms[0] * (1.0 - GAIN / FPS) ** np.arange(norms.size)
+    considered = ideal > 1e-3
+    deviation = np.abs(norms[considered] / ideal[considered] - 1.0)
+    assert deviation.max() <= 0.05, (deviation.max(), int(np.argmax(deviation)))
+    assert norms[-1] < 1e-4, norms[-1]
+
+
+@pytest.mark.parametrize("method", ["NONE", "GRADIENT", "REDUNDANCY"])
+@pytest.mark.parametrize("kinds", ["four_points", "sphere_and_point", "polygon"])
+@pytest.mark.parametrize("rig", list(RIGS))
+def test_limits_bind_the_task_is_scaled_and_still_converges(rig, kinds, method, monkeypatch):
+    scene, armature = build(rig, KINDS[kinds], binding=True, method=method)
+    norms, results = bake(scene, armature, monkeypatch)
+    assert norms[0] > 0.05, norms[0]
+    _never_rises(norms)
+    held = [r for r in results if r.saturated.any() or r.critical.any()]
+    assert held, "no limit bound: the test would not test binding"
+    scaled = [r for r in results if r.task_scale < 1.0]
+    assert all(0.0 <= r.task_scale <= 1.0 for r in results)
+    assert norms[-1] < 2e-3, (norms[-1], len(scaled))

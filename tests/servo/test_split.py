@@ -1,0 +1,141 @@
+"""The task's split (servo/split.py) and the final guarantee's scaling (servo/saturation.py): exact
+where the chain can make the image motion, a bounded step where it barely can, a kernel that never
+disturbs the task, and a saturated task scaled as a whole, never bent."""
+
+import numpy as np
+import pytest
+
+from addon.servo import JointLimits, ServoSettings, servo_step
+from addon.servo.saturation import velocity_bounds
+from addon.servo.split import split_task
+
+
+def _matrix(rng, singular, n):
+    l = len(singular)
+    U, _ = np.linalg.qr(rng.normal(size=(l, l)))
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return U @ np.diag(singular) @ V[:, :l].T
+
+
+def test_a_well_conditioned_task_is_inverted_exactly_and_its_kernel_is_exact():
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        H = _matrix(rng, rng.uniform(0.5, 3.0, 6), 9)
+        split = split_task(H)
+        rate = rng.normal(size=6)
+        velocity, nu = split.solve(rate, reach=np.inf)
+        assert split.rank == 6 and split.weak == 0 and nu == 0.0
+        np.testing.assert_allclose(velocity, np.linalg.pinv(H) @ rate, rtol=1e-9, atol=1e-12)
+        E = split.kernel
+        assert E.shape == (9, 3)
+        np.testing.assert_allclose(E.T @ E, np.eye(3), atol=1e-12)
+        assert np.abs(H @ E).max() < 1e-12                     # eq. 1: the null space never moves the task
+
+
+def test_a_weak_direction_is_exact_while_its_step_is_small_and_bounded_beyond():
+    rng = np.random.default_rng(2)
+    H = _matrix(rng, [3.0, 2.0, 1e-3], 6)                     # one direction the chain can barely make
+    split = split_task(H, conditioning=0.1)
+    assert split.weak == 1 and split.rank == 3
+    U, sigma, Vt = np.linalg.svd(H)
+    small = 1e-6 * U[:, 2]                                     # needs 1e-3 of joint velocity: within reach
+    velocity, nu = split.solve(small, reach=0.5)
+    assert nu == 0.0
+    np.testing.assert_allclose(velocity, np.linalg.pinv(H) @ small, rtol=1e-8, atol=1e-14)
+    large = 1e-2 * U[:, 2] + 0.3 * U[:, 0]                     # would need 10 units of joint velocity
+    velocity, nu = split.solve(large, reach=0.5)
+    weak_part = Vt[2] @ velocity
+    assert nu > 0.0 and abs(weak_part) == pytest.approx(0.5, rel=1e-5)      # held at the reach
+    np.testing.assert_allclose(Vt[0] @ velocity, 0.3 / sigma[0], rtol=1e-9)  # the strong one exact
+
+
+def test_the_trust_region_varies_continuously_with_the_error():
+    rng = np.random.default_rng(3)
+    H = _matrix(rng, [2.0, 1.0, 3e-3], 5)
+    split = split_task(H, conditioning=0.1)
+    U = np.linalg.svd(H)[0]
+    sizes = np.linspace(0.0, 0.05, 2000)
+    steps = [split.solve(size * U[:, 2] + 0.01 * U[:, 0], reach=0.4) for size in sizes]
+    velocities = np.array([v for v, _ in steps])
+    assert steps[0][1] == 0.0 and steps[-1][1] > 0.0                  # the reach starts to bind on the way
+    lipschitz = (sizes[1] - sizes[0]) / 3e-3                          # the exact inverse's own slope, 1 / sigma
+    assert np.linalg.norm(np.diff(velocities, axis=0), axis=1).max() <= 1.001 * lipschitz   # no jump
+
+
+@pytest.mark.parametrize("method", ["NONE", "GRADIENT", "REDUNDANCY"])
+def test_a_saturated_step_scales_the_task_as_a_whole(method):
+    """Whenever the limits hold the step (and it is not reported bent), its image motion is exactly
+    task_scale x the motion of the unlimited law: the error keeps its direction."""
+    rng = np.random.default_rng(4)
+    settings = ServoSettings(gain=4.0, method=method)
+    scaled = bent = 0
+    for _ in range(400):
+        n, l = int(rng.integers(4, 12)), int(rng.integers(1, 4))
+        H = rng.normal(size=(l, n))
+        lower, upper = -rng.uniform(0.2, 1.0, n), rng.uniform(0.2, 1.0, n)
+        q = lower + (upper - lower) * rng.uniform(0.0, 1.0, n)
+        limits = JointLimits.make(lower, upper, rng.uniform(0.3, 3.0, n))
+        error = rng.normal(size=l) * 0.3
+        dt = 1 / 24
+        result = servo_step(H, error, q, dt, limits, settings)
+        lo, hi = velocity_bounds(q, limits, dt)
+        assert (result.velocity >= lo - 1e-12).all() and (result.velocity <= hi + 1e-12).all()
+        if result.task_scale == 1.0 and not result.saturated.any():
+            continue
+        free = servo_step(H, error, q, dt, JointLimits.unlimited(n), ServoSettings(gain=4.0, method="NONE"))
+        if result.bent:
+            bent += 1
+            continue
+        scaled += 1
+        np.testing.assert_allclose(H @ result.velocity, result.task_scale * (H @ free.velocity), atol=1e-7)
+    assert scaled > 50, scaled
+
+
+def test_the_painting_on_an_ill_conditioned_chain_falls_every_step():
+    """Four points on a chain whose pivots lie nearly on one line (the eye's translations are weak, as
+    on a spine): the error falls every step, as (1 - lambda dt)^k over its first two decades, and converges."""
+    from synthetic import to_camera
+    from addon.servo import camera_jacobian, polygon_to_polygon
+    rng = np.random.default_rng(5)
+    n = 12
+    axes = np.array([np.eye(3)[i % 3] for i in range(n)])
+    heights = np.repeat([0.0, 0.12, 0.24, 0.36], 3)
+
+    def forward(q):
+        R = np.eye(3)
+        origin = np.zeros(3)
+        world_axes, pivots = [], []
+        for i in range(n):
+            pivot = origin + R @ np.array([0.0, 0.0, heights[i] - (heights[i - 1] if i else 0.0)])
+            axis = R @ axes[i]
+            world_axes.append(axis)
+            pivots.append(pivot)
+            c, s = np.cos(q[i]), np.sin(q[i])
+            K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+            R = (np.eye(3) + s * K + (1 - c) * K @ K) @ R
+            origin = pivot
+        eye = origin + R @ np.array([0.0, 0.08, 0.05])
+        camera = R @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float)   # looks along +Y
+        return np.array(world_axes), np.array(pivots), camera, eye
+
+    q_goal = rng.uniform(-0.1, 0.1, n)
+    _, _, R, o = forward(q_goal)
+    centre = o + R[:, 2] * 2.7
+    corners = np.array([centre + sx * 0.4 * R[:, 0] + sy * 0.3 * R[:, 1] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    desired = np.array([c[:2] / c[2] for c in to_camera(R, o, corners)])
+    q = np.zeros(n)
+    dt, settings = 1 / 24, ServoSettings(gain=5.0, method="NONE")
+    norms = []
+    for _ in range(80):
+        world_axes, pivots, R, o = forward(q)
+        task = polygon_to_polygon(to_camera(R, o, corners), desired)
+        norms.append(np.linalg.norm(task.error))
+        H = task.interaction @ camera_jacobian(world_axes, pivots, np.zeros(n, dtype=bool), R, o)
+        q = q + servo_step(H, task.error, q, dt, None, settings).velocity * dt
+    norms = np.array(norms)
+    assert np.linalg.svd(H, compute_uv=False)[5] < 1e-2 * np.linalg.svd(H, compute_uv=False)[0]   # weak indeed
+    assert (norms[1:] <= 1.05 * norms[:-1] + 1e-4).all()
+    ideal = norms[0] * (1 - 5.0 * dt) ** np.arange(80)
+    keep = ideal > 1e-2 * norms[0]          # the first two decades: the weak directions' own pace shows after
+    assert np.abs(norms[keep] / ideal[keep] - 1).max() < 0.05
+    assert norms[-1] < 1e-4
