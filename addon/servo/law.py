@@ -60,8 +60,9 @@ class ServoSettings:
     rho: activation threshold, fraction of each joint's range (eq. 7);
     rho1: REDUNDANCY's stop threshold (eq. 12), 0 < rho1 < rho;
     alpha: GRADIENT's amplitude (eq. 8); rank_tolerance: relative singular-value cut (the rank m);
-    conditioning: epsilon, the fraction of the largest singular value below which a direction
-    of the task is filtered rather than inverted (``split.py``).
+    conditioning: the fraction of the largest singular value below which a direction of the
+    task is weak; weak_reach: the joint step (scaled radians a step) a weak direction may ask
+    for before it is damped (``split.py``).
     """
 
     gain: float = 3.0
@@ -96,7 +97,7 @@ class StepResult(NamedTuple):
     critical: axes braked by the avoidance method; saturated: axes held at a bound
     by the final guarantee; bent: the limits left no scaled step (task_scale below
     ``BEND_BELOW``) and the step reduces the error along another direction instead
-    (bounded least squares); damped: how many directions of the task were filtered.
+    (bounded least squares); weak: how many directions of the task are weak (``split.py``).
     """
 
     velocity: np.ndarray
@@ -105,7 +106,7 @@ class StepResult(NamedTuple):
     critical: np.ndarray
     saturated: np.ndarray
     bent: bool = False
-    damped: int = 0
+    weak: int = 0
 
 
 def _check(H, error, q, dt, limits, weights, feature_velocity):
@@ -265,7 +266,6 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     kernel = split.kernel                                  # orthonormal basis of Ker J1 D (n x n-m)
     if scale is not None:
         primary *= scale
-    scaled_kernel = None if m == n else (kernel if scale is None else scale[:, None] * kernel)
 
     wanted = None                                          # the caller's secondary task, in Ker J1
     if secondary_velocity is not None:
@@ -282,6 +282,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     critical = None
     if settings.method == "REDUNDANCY":
         moving = primary if wanted is None else primary + wanted
+        scaled_kernel = None if m == n else (kernel if scale is None else scale[:, None] * kernel)
         secondary, critical = redundancy_velocity(q, moving, scaled_kernel, limits, settings.rho, settings.rho1, dt)
     elif settings.method == "GRADIENT" and m < n:
         secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (kernel, scale))

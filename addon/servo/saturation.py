@@ -152,9 +152,9 @@ def scale_into_box(primary, secondary, kernel, lower, upper, scale=None):
 def bounded_least_squares(A, b, lower, upper, scale, damping, max_iterations=None):
     """x in [lower, upper] minimizing |A (x / scale) - b|^2 + damping^2 |x / scale|^2 (active set).
 
-    ``A`` is J1 D (columns scaled by ``scale`` D); joints of scale 0 stay still. ``damping`` (the
-    law's epsilon x the largest singular value) keeps the motion as small as the filtered inverse
-    does: a direction the chain can barely produce is not strained for here either.
+    ``A`` is J1 D (columns scaled by ``scale`` D); joints of scale 0 stay still. The small
+    ``damping`` (the law passes 1e-9 x the largest singular value) makes the solution unique:
+    the smallest motion among equals. The box bounds the motion.
     Follows Stark and Parker's bounded-variable least squares.
     """
     n = lower.size

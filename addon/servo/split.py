@@ -5,20 +5,19 @@ gives everything the law needs:
 
 * the rank m of H (singular values above ``rank_tolerance`` x the largest), so that
   J1 = C H with C = U_m^T (eq. 6) is m x n and full rank, and J1^+ C e = H^+ e;
-* the main task's joint velocity (J1 D)^# r for a wanted feature rate r, where ^# is the
-  pseudo-inverse whose inverse singular values are filtered: 1/sigma while sigma is at least
-  ``conditioning`` x the largest (epsilon), sigma/epsilon^2 below. A direction of the image the
-  chain can barely produce (an eye translation its rotations make with lever arms of a few
-  centimetres) would otherwise ask for joint velocities 1/sigma times the error: steps far
-  outside the range where H is valid, the error jumping instead of falling. Filtered, such a
-  direction's error decays at lambda (sigma/epsilon)^2 instead of lambda, and the step stays small;
-  every other direction is inverted exactly (numerical filtering: Maciejewski and Klein 1988,
-  Chiaverini 1997);
+* the main task's joint velocity (J1 D)^# r for a wanted feature rate r. Directions with sigma
+  at least ``conditioning`` x the largest are inverted exactly (1/sigma). A weaker direction (an
+  eye translation a spine's rotations make only with lever arms of centimetres) would ask for
+  joint velocities 1/sigma times its error: steps far outside the range where H is valid, the
+  error jumping instead of falling. It is inverted exactly while the step it asks for stays
+  within ``reach``, and damped by the smallest nu that keeps it there beyond (1/(sigma^2 + nu)
+  on sigma U^T r: a trust region, Levenberg-Marquardt on the weak directions only). Near the
+  goal the steps are small and every direction is exact again, so the error still converges;
 * an orthonormal basis E of Ker (J1 D), for the secondary task and the joint-limit schemes
   (eq. 1, 9-12): E is exact to rounding, so their motion never disturbs the task.
 
 The Gram matrix squares the condition number: singular values are resolved down to about
-1e-7 of the largest, below the default rank tolerance (1e-6) and far below the filter (1e-2).
+1e-7 of the largest, below the default rank tolerance (1e-6) and far below the weak threshold (0.1).
 """
 
 import math
