@@ -41,7 +41,9 @@ def test_a_weak_direction_is_exact_while_its_step_is_small_and_bounded_beyond():
     small = 1e-6 * U[:, 2]                                     # needs 1e-3 of joint velocity: within reach
     velocity, nu = split.solve(small, reach=0.5)
     assert nu == 0.0
-    np.testing.assert_allclose(velocity, np.linalg.pinv(H) @ small, rtol=1e-8, atol=1e-14)
+    expected = np.linalg.pinv(H) @ small
+    # the Gram matrix squares the conditioning (3e3 -> 9e6): 1e-9 of the step is its float64 precision
+    np.testing.assert_allclose(velocity, expected, rtol=0, atol=1e-9 * np.linalg.norm(expected))
     large = 1e-2 * U[:, 2] + 0.3 * U[:, 0]                     # would need 10 units of joint velocity
     velocity, nu = split.solve(large, reach=0.5)
     weak_part = Vt[2] @ velocity
