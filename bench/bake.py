@@ -22,8 +22,8 @@ sides taking turns (this machine runs faster and slower by spells of a few secon
 lines start with ``#``: Blender's version, whether our bake used its own kinematics (the
 model path) or the depsgraph and whether it changed frame every frame (it does not when the
 targets move by their own F-Curves, ``addon/rig/trajectory.py``), the operator's report, and
-where our bake's time goes (``# parts``: its start, each frame after the first, on the one-point
-loop of ``addon/rig/point_servo.py`` when it applies, and its finish, each timed alone), with,
+where our bake's time goes (``# parts``: its start, each frame after the first, and its finish,
+each timed alone), with,
 for reference, the general path's kinematics and law per frame. Target (the issue): ratio <= 0.35.
 With ``--profile`` it also prints (as ``#`` lines) the time per frame of the add-on's main
 functions (wrapped in place) and a cProfile of one of our bakes on the sample rig
@@ -33,6 +33,7 @@ functions (wrapped in place) and a cProfile of one of our bakes on the sample ri
 """
 
 import contextlib
+import math
 import os
 import sys
 import tempfile
@@ -165,10 +166,94 @@ def run(main):
     sys.exit(status)
 
 
-def build_rigify_scene(servo=True):
+#: Rigify cases (``bake case=... ratio=...`` lines): what the eye must see, and how the target moves.
+#: point: a POINT target on the ball, moved by its own F-Curves (no frame change needed);
+#: point_parent: the same ball, moved by a keyed parent empty (the bake must change frame every frame);
+#: sphere_point: a SPHERE target on the ball (its size at frame 1 kept) and a POINT on a marker 0.25 m
+#: beside it, keyed along with it; polygon: a 0.4 x 0.3 m painting keyed along the ball's path, its
+#: four corners wanted centred at their size at frame 1. Native: Damped Track on the same bones toward
+#: the ball (the painting for polygon).
+CASES = ("point", "point_parent", "sphere_point", "polygon")
+
+
+def _camera_view(scene, camera, points):
+    from bpy_extras.object_utils import world_to_camera_view
+    return [tuple(world_to_camera_view(scene, camera, p))[:2] for p in points]
+
+
+def _add_case_targets(built, case):
+    """The targets of ``case`` on the built metarig scene (see ``CASES``); their desired features from
+    the eye's view at frame 1, centred."""
+    from mathutils import Vector
+    scene, armature, ball, camera = built.scene, built.armature, built.ball, built.camera
+    settings = armature.eye_servo
+    if case == "point_parent":
+        from sample_scenes.humanoid import _fcurves
+        carrier = bpy.data.objects.new("Carrier", None)
+        scene.collection.objects.link(carrier)
+        for curve in _fcurves(ball):          # the ball's keys moved onto its parent
+            for point in curve.keyframe_points:
+                carrier.location[curve.array_index] = point.co[1]
+                carrier.keyframe_insert("location", index=curve.array_index, frame=point.co[0])
+        ball.animation_data_clear()
+        ball.location = (0.0, 0.0, 0.0)
+        ball.parent = carrier
+    if case == "polygon":
+        from sample_scenes.humanoid import _fcurves
+        bpy.ops.mesh.primitive_plane_add(size=1.0)
+        painting = bpy.context.active_object
+        painting.name = "Painting"
+        painting.scale = (0.4, 0.3, 1.0)
+        painting.rotation_euler = (math.pi / 2, 0.0, 0.0)      # facing the character (-Y)
+        for curve in _fcurves(ball):
+            for point in curve.keyframe_points:
+                painting.location[curve.array_index] = point.co[1]
+                painting.keyframe_insert("location", index=curve.array_index, frame=point.co[0])
+        ball.hide_render = True
+        built.ball = painting
+        chosen = [(painting, "POLYGON")]
+    elif case == "sphere_point":
+        from sample_scenes.humanoid import add_ball, _fcurves
+        marker = add_ball(scene, "Marker", ball.location + Vector((0.25, 0.0, 0.0)), 0.03)
+        for curve in _fcurves(ball):
+            for point in curve.keyframe_points:
+                marker.location[curve.array_index] = point.co[1] + (0.25 if curve.array_index == 0 else 0.0)
+                marker.keyframe_insert("location", index=curve.array_index, frame=point.co[0])
+        chosen = [(ball, "SPHERE"), (marker, "POINT")]
+    else:
+        chosen = [(ball, "POINT")]
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = armature
+    for obj, kind in chosen:
+        obj.select_set(True)
+        if bpy.ops.eye_servo.target_add(kind=kind) != {"FINISHED"}:
+            raise SystemExit(f"eye_servo.target_add({kind}) failed on the metarig")
+        obj.select_set(False)
+    scene.frame_set(FRAMES[0])
+    bpy.context.view_layer.update()
+    if case == "polygon":                     # the corners as seen at frame 1, centred
+        mesh = painting.data
+        corners = _camera_view(scene, camera, [painting.matrix_world @ v.co for v in mesh.vertices][:4])
+        cx = sum(c[0] for c in corners) / 4
+        cy = sum(c[1] for c in corners) / 4
+        settings.targets[0].desired_corners = [v for c in corners for v in (c[0] - cx + 0.5, c[1] - cy + 0.5)]
+    elif case == "sphere_point":              # the ball centred at its size at frame 1, the marker beside
+        (bx, by), (mx, my) = _camera_view(scene, camera, [ball.matrix_world.translation,
+                                                          chosen[1][0].matrix_world.translation])
+        settings.targets[0].desired = (0.5, 0.5)
+        settings.targets[1].desired = (0.5 + mx - bx, 0.5 + my - by)
+        distance = (ball.matrix_world.translation - camera.matrix_world.translation).length
+        sensor = camera.data.sensor_width
+        settings.targets[0].desired_radius = 0.1 / distance * camera.data.lens / sensor
+    settings.feedforward = True
+
+
+def build_rigify_scene(servo=True, case="point"):
     """A fresh scene with Rigify's human metarig over FRAMES, the eye set up on its head (both sides:
-    the same objects), a ball moving as the sample's; ``servo``: a point target on it, else Damped
-    Track constraints on the chain (``RIGIFY_TRACK``) and no target."""
+    the same objects), a ball moving as the sample's; ``servo``: the targets of ``case`` (``CASES``),
+    else Damped Track constraints on the chain (``RIGIFY_TRACK``) toward the case's target and no
+    servo target."""
     from mathutils import Vector
     from sample_scenes.addon_loader import load_addon
     from sample_scenes.humanoid import BALL_END, BALL_START, BONES, add_ball, animate_ball
@@ -198,16 +283,21 @@ def build_rigify_scene(servo=True):
     for obj in scene.objects:
         obj.select_set(False)
     bpy.context.view_layer.objects.active = armature
-    if servo:
-        ball.select_set(True)
-        if bpy.ops.eye_servo.target_add(kind="POINT") != {"FINISHED"}:
-            raise SystemExit("eye_servo.target_add failed on the metarig")
-        ball.select_set(False)
-        armature.eye_servo.feedforward = True
-    else:
-        add_damped_tracks(armature, ball, RIGIFY)
+    built = Built(scene, armature, ball, camera, RIGIFY)
+    _add_case_targets(built, case) if servo else _add_case_objects(built, case)
+    if not servo:
+        add_damped_tracks(armature, built.ball, RIGIFY)
     scene.frame_set(FRAMES[0])
-    return Built(scene, armature, ball, camera, RIGIFY)
+    return built
+
+
+def _add_case_objects(built, case):
+    """The native side of ``case``: the same moving objects as ours (``_add_case_targets``), no targets."""
+    settings = built.armature.eye_servo
+    count = len(settings.targets)
+    _add_case_targets(built, case)
+    while len(settings.targets) > count:
+        settings.targets.remove(len(settings.targets) - 1)
 
 
 def add_damped_tracks(armature, ball, rig):
@@ -219,12 +309,12 @@ def add_damped_tracks(armature, ball, rig):
         constraint.influence = influence
 
 
-def build_scene(servo=True, rig=SAMPLE):
+def build_scene(servo=True, rig=SAMPLE, case="point"):
     """A fresh sample scene over FRAMES; ``servo``: the eye and a point target set up as the demo does,
     else Damped Track constraints on the chain (``NATIVE_TRACK``) and no servo. ``rig=RIGIFY``:
     ``build_rigify_scene``."""
     if rig is RIGIFY:
-        return build_rigify_scene(servo)
+        return build_rigify_scene(servo, case)
     from sample_scenes.addon_loader import load_addon
     from sample_scenes.humanoid import BALL_END, BALL_START, add_eye_camera, animate_ball, build_tracking_scene
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -293,14 +383,14 @@ def ours_bake():
     return bpy.ops.eye_servo.bake(frame_start=FRAMES[0], frame_end=FRAMES[1])
 
 
-def time_ours(rig=SAMPLE):
+def time_ours(rig=SAMPLE, case="point"):
     """(seconds, printed lines, Bake blocker) of one bake on a fresh scene."""
     with captured_stdout() as lines:
-        built = build_scene(servo=True, rig=rig)
+        built = build_scene(servo=True, rig=rig, case=case)
         from eye_servo.addon.rig.bake import Bake    # the add-on's own modules, as the operator uses them
         probe = Bake(built.scene, built.armature, FRAMES[0], FRAMES[1], bpy.context.evaluated_depsgraph_get)
         blocker = probe.blocker
-        FRAME_REASONS[rig.name] = probe.frame_reason if blocker is None and probe.trajectory is None else None
+        FRAME_REASONS[rig.name, case] = probe.frame_reason if blocker is None and probe.trajectory is None else None
         probe.cancel()
         started = time.perf_counter()
         result = ours_bake()
@@ -310,9 +400,9 @@ def time_ours(rig=SAMPLE):
     return elapsed, lines, blocker, built
 
 
-def time_native(rig=SAMPLE):
+def time_native(rig=SAMPLE, case="point"):
     with captured_stdout() as lines:
-        built = build_scene(servo=False, rig=rig)
+        built = build_scene(servo=False, rig=rig, case=case)
         enter_pose_mode(built)
         started = time.perf_counter()
         result = native_bake(built)
@@ -412,11 +502,7 @@ BREAKDOWN_TARGETS = [
     (f"{RIG}.pose", "ChainState.write"), (f"{RIG}.pose", "ChainState.channels"), (f"{RIG}.pose", "ChainState.read"),
     (f"{RIG}.bake", "replace_keys"), (f"{RIG}.bake", "replace_channel_keys"), (f"{RIG}.bake", "write_error_properties"),
     (f"{RIG}.live", "replace_keys"), (f"{RIG}.live", "replace_channel_keys"),
-    (f"{RIG}.point_servo", "PointServo.advance"), (f"{RIG}.point_servo", "PointServo.step"),
-    (f"{RIG}.point_servo", "PointServo.chain_state"), (f"{RIG}.live", "_point_step"),
-    (f"{RIG}.session", "RigSession.ensure_model"), (f"{RIG}.point_servo", "plain_main_step"),
-    (f"{RIG}.point_servo", "point_rows"), (f"{RIG}.point_servo", "servo_step"),
-    (f"{RIG}.kinematics", "ChainModel.point_motion"), (f"{RIG}.kinematics", "ChainModel.camera_point"),
+    (f"{RIG}.session", "RigSession.ensure_model"),
 ]
 
 
@@ -472,30 +558,30 @@ def profile_ours(limit=30, rig=SAMPLE):
 class Result:
     """Best-of-RUNS timings of both sides on one rig, and what the runs left."""
 
-    def __init__(self, rig):
-        self.rig = rig
+    def __init__(self, rig, case="point", floor=True):
+        self.rig, self.case = rig, case
         self.ours_times, self.native_times = [], []
         self.report = self.blocker = None
         self.ours_curves = self.native_curves = 0
         self.ours_errors = ""
         for _ in range(RUNS):          # interleaved: this machine runs faster and slower by spells
-            elapsed, lines, self.blocker, built = time_ours(rig)
+            elapsed, lines, self.blocker, built = time_ours(rig, case)
             self.ours_times.append(elapsed)
             self.report = next((line for line in lines if "Baked" in line), self.report)
             self.ours_curves = fcurve_count(built.armature)
             self.ours_errors = keyed_error(built.armature)
-            elapsed, lines, built = time_native(rig)
+            elapsed, lines, built = time_native(rig, case)
             self.native_times.append(elapsed)
             self.native_curves = fcurve_count(built.armature)
         self.ours, self.native = min(self.ours_times), min(self.native_times)
         self.bones = len(built.armature.pose.bones)
-        self.floor = self._floor(rig)
+        self.floor = self._floor(rig) if floor else None
 
     @staticmethod
     def _floor(rig):
         """Where our bake's time goes, each part timed alone (best of RUNS): ``start`` (the bake's
         checks, the targets' trajectory, the first frame), ``loop`` (seconds per frame after the
-        first: the one-point loop when it applies), ``finish`` (keys of the whole range, the error
+        first), ``finish`` (keys of the whole range, the error
         properties, the frame set back); for reference the general path's kinematics (pose,
         camera and J for a new q) and one step of the core's law on this chain's H (2 x n, a
         point), and one frame change (which the bake skips when the targets move by their own
@@ -545,13 +631,12 @@ class Result:
                 ended = time.perf_counter()
             start, finish = min(start, looping - started), min(finish, ended - finishing)
             loop = min(loop, (finishing - looping) / (len(frames) - 1))
-            point_loop = bake.point_servo is not None
-        return dict(start=start, loop=loop, finish=finish, point_loop=point_loop, kinematics=kinematics, step=step,
+        return dict(start=start, loop=loop, finish=finish, kinematics=kinematics, step=step,
                     frame_set=frame_set)
 
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
-        rig = "" if self.rig is SAMPLE else f" rig={self.rig.name}"
+        rig = "" if self.rig is SAMPLE else f" rig={self.rig.name} case={self.case}"
         return (f"bake{rig} frames={frames} ours_s={self.ours:.3f} native_s={self.native:.3f} "
                 f"ratio={self.ours / self.native:.3f}")
 
@@ -562,8 +647,8 @@ class Result:
         return [
             f"# ours: own kinematics (model path) = {blocker is None}"
             + ("" if blocker is None else f" (depsgraph: {blocker})")
-            + ("" if blocker else "; frame changes: " + (f"every frame ({FRAME_REASONS[self.rig.name]})"
-                                                         if FRAME_REASONS.get(self.rig.name) else
+            + ("" if blocker else "; frame changes: " + (f"every frame ({FRAME_REASONS[self.rig.name, self.case]})"
+                                                         if FRAME_REASONS.get((self.rig.name, self.case)) else
                                                          "none (the targets move by their own F-Curves)")),
             f"# ours: operator report: {self.report.strip() if self.report else '(none printed)'}",
             "# ours runs (s): " + ", ".join(f"{t:.3f}" for t in self.ours_times)
@@ -572,21 +657,29 @@ class Result:
             "# native runs (s): " + ", ".join(f"{t:.3f}" for t in self.native_times)
             + f"; {1000 * self.native / frames:.2f} ms/frame; {self.native_curves} F-Curves on the armature",
             f"# native: {self.rig.track_text()}; nla.bake visual keying, those bones selected, all channel types",
+        ] + ([] if floor is None else [
             f"# parts, each timed alone: start {1000 * floor['start']:.2f} ms (checks, trajectory, first frame), "
             f"{1e6 * floor['loop']:.1f} us a frame after the first"
-            + (" (the one-point loop)" if floor["point_loop"] else " (the general path)")
+            + " (the general step)"
             + f", finish {1000 * floor['finish']:.2f} ms (keys, error properties, frame set back): ratio "
             f"{(floor['start'] + (frames - 1) * floor['loop'] + floor['finish']) / self.native:.2f}",
             f"# for reference, a frame: the general path's kinematics and J {1e6 * floor['kinematics']:.1f} us, its law "
             f"{1e6 * floor['step']:.1f} us; a frame change (skipped here) {1e6 * floor['frame_set']:.1f} us",
-        ]
+        ])
 
 
 def main():
+    chosen = [a.split("=", 1)[1].split(",") for a in sys.argv[1:] if a.startswith("--cases=")]
+    cases = chosen[0] if chosen else list(CASES)
     sample = Result(SAMPLE)
+    print(sample.line(), flush=True)
     rigify = Result(RIGIFY)
-    print(sample.line())
-    print(rigify.line())
+    print(rigify.line(), flush=True)
+    others = []
+    for case in cases:
+        if case != "point":
+            others.append(Result(RIGIFY, case, floor=False))
+            print(others[-1].line(), flush=True)
     print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     for line in sample.details():
@@ -595,6 +688,9 @@ def main():
           "eye camera from eye_servo.setup, a POINT target on the ball")
     for line in rigify.details():
         print("# rigify:" + line[1:])
+    for other in others:
+        for line in other.details():
+            print(f"# rigify {other.case}:" + line[1:])
     print("# target: ratio <= 0.35")
     profile = [a.split("=", 1)[1] if "=" in a else "sample" for a in sys.argv[1:] if a.startswith("--profile")]
     for name in profile:        # --profile (the sample rig) or --profile=rigify

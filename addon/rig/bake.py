@@ -10,9 +10,8 @@ evaluated per frame (the armature is not re-evaluated), otherwise the pose is wr
 and the depsgraph updated each frame. When moreover the targets move only by their own
 F-Curves and the chain's root and eye camera are not animated, the bake does not change
 frame at all: the targets' world matrices over the range come from ``trajectory.py``
-(``frame_reason`` says why not, when it does change frame); with a single POINT target
-such a bake then runs every frame after the first on the plain-arithmetic loop of
-``point_servo.py`` (``point_servo`` is None when it does not). Keys are written once at the
+(``frame_reason`` says why not, when it does change frame). Every frame, whatever the
+targets, is one general step (``RigSession.step``, ``servo.law.servo_step``). Keys are written once at the
 end, in bulk, and only replace the chain's keys inside the range
 (``keys.replace_channel_keys``); they are marked as generated keys. The image error is keyed
 as custom properties (``live.py``).
@@ -38,12 +37,10 @@ ACTIVE_PROPERTY = "eye_servo_active"
 class Bake:
     """A bake in progress: ``advance`` until ``done``, then ``finish`` (or ``cancel``).
 
-    ``exact`` takes the depsgraph path even where the chain's own kinematics would do;
-    ``point_loop`` False keeps a one-point bake off its plain-arithmetic loop (``point_servo.py``).
+    ``exact`` takes the depsgraph path even where the chain's own kinematics would do.
     """
 
-    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False, layer=False,
-                 point_loop=True):
+    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False, layer=False):
         if frame_end < frame_start:
             raise RigError(f"the bake range is empty (start {frame_start} is after end {frame_end})")
         self.scene = scene
@@ -53,12 +50,12 @@ class Bake:
         # a bake dropped unfinished (a script's) gives the rig back to the live handler when it goes
         self._finalizer = weakref.finalize(self, baking.discard, armature.as_pointer())
         try:
-            self._prepare(frame_start, frame_end, depsgraph_of, exact, layer, point_loop)
+            self._prepare(frame_start, frame_end, depsgraph_of, exact, layer)
         except BaseException:
             self._release()
             raise
 
-    def _prepare(self, frame_start, frame_end, depsgraph_of, exact, layer, point_loop):
+    def _prepare(self, frame_start, frame_end, depsgraph_of, exact, layer):
         scene, armature = self.scene, self.armature
         self.depsgraph_of = depsgraph_of          # () -> the evaluated depsgraph
         self.session = RigSession(armature, scene)
@@ -103,10 +100,6 @@ class Bake:
             from .layer import gaze_muted
             self._unmute = gaze_muted(armature)      # the bake reads the base motion alone
             self._unmute.__enter__()
-        self.point_servo = None        # the one-point loop (point_servo.py), when it applies
-        if point_loop and self.trajectory is not None and self.perception is None:
-            from .point_servo import PointServo
-            self.point_servo = PointServo.make(self.session, self.trajectory, self.frames)
 
     def _plan_without_frame_changes(self, depsgraph):
         """On the own kinematics, the frame changes only move the targets: when their motion (and
@@ -214,13 +207,6 @@ class Bake:
         Over a base motion (``layer``) the pose is the base pose of this frame plus the
         offsets integrated so far, and the moving-target estimate sees only the offsets.
         """
-        if self.point_servo is not None and self.state is not None:
-            eulers, location, error = self.point_servo.advance(self.position, self.dt)
-            self.errors.append(error)
-            self.eulers.append(eulers)
-            self.locations.append(location)
-            self.position += 1
-            return
         frame = self.frames[self.position]
         # without a trajectory every frame is changed to; with one only the first (the servo then
         # reads nothing from the depsgraph: the targets come from the trajectory, the root is fixed)
@@ -261,8 +247,6 @@ class Bake:
         self.state = state
         self._record(state)
         self.position += 1
-        if self.point_servo is not None:
-            self.point_servo.start(state)          # the next frames run on the one-point loop
 
     def _record(self, state):
         if self.prior is None:
@@ -314,8 +298,6 @@ class Bake:
 
     def _finish(self):
         frames = np.array(self.frames[:self.position], dtype=float)
-        if self.point_servo is not None and self.position > 1:
-            self.state = self.point_servo.chain_state()
         if self.layer:
             self._finish_layered(frames)
             return

@@ -174,11 +174,6 @@ class ChainModel:
                 self._plan.append((dof.bone, order.index("XYZ"[dof.axis]), -1))
             else:
                 self._plan.append((dof.bone, -1, dof.axis))
-        # ``point_motion``'s: each DoF marked when it is the first of a run of DoF of its bone (then
-        # the bone's axes are computed)
-        self._point_plan = [(bone, stage, axis, stage >= 0 and (i == 0 or self._plan[i - 1][0] != bone or
-                                                                self._plan[i - 1][1] < 0))
-                            for i, (bone, stage, axis) in enumerate(self._plan)]
         # each bone's order letters with the indices of its angles
         self._orders = [(*order, _LETTER[order[1]], _LETTER[order[2]]) for order in self.chain.orders]
 
@@ -211,42 +206,6 @@ class ChainModel:
         result = (matrices, frames, angles, self._camera(matrices))
         self._last = (key, result)
         return result
-
-    def camera_point(self, eulers, location, point):
-        """The world ``point`` in the eye camera's frame (core convention) for the pose (eulers, location)."""
-        *_, origin, to_camera = self._forward_values(eulers, location)[3]
-        return (to_camera @ (Vector(point) - origin))[:]
-
-    def point_motion(self, eulers, location, point):
-        """(X, motions) for the pose (eulers, location): the world ``point`` in the eye camera's
-        frame, and per DoF the point's velocity there (a 3-tuple) when the DoF moves at unit speed.
-
-        A revolute DoF of world axis a through the bone's head p moves the camera, so the fixed
-        point moves in the camera frame by (P - p) x a (that is -v - w x X for the joint's
-        camera twist (v, w), the J column of ``jacobian``); the root's translation t by -t.
-        ``servo.features.point_rows`` turns them into the point's rows of H = L J.
-        """
-        matrices, frames, angles, (*_, origin, to_camera) = self._forward_values(eulers, location)
-        target = Vector(point)
-        world = self._world
-        to_camera_linear = to_camera @ self._world_linear
-        motions = []
-        axes = lever = None
-        for bone, stage, location_axis, first_of_bone in self._point_plan:
-            if stage >= 0:
-                if first_of_bone:
-                    frame = to_camera_linear @ frames[bone].to_3x3()
-                    axes = self._euler_axes(frame, angles[bone], bone)
-                    lever = to_camera @ (target - world @ matrices[bone].translation)
-                    if frame.determinant() < 0.0:
-                        # the motion is M ((P - p) x w) = det(M) (M (P - p)) x (M w) for the camera's
-                        # rotation M, and w turns around in a mirrored bone frame: the two signs
-                        # together are the sign of det(M W F)
-                        lever = -lever
-                motions.append(lever.cross(axes[stage])[:])
-            else:
-                motions.append((-(to_camera_linear @ frames[0].to_3x3()).col[location_axis])[:])
-        return (to_camera @ (target - origin))[:], motions
 
     def pose_matrices(self, state):
         """Armature-space matrices of the chain bones for ``state`` (bones, 4, 4)."""

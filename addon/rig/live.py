@@ -7,17 +7,15 @@ jumping to the start), re-read the pose at that frame and start again from it wi
 integrating. With passive perception on, the behaviour picks the target each frame (its
 state is saved on the rig every frame; jumping to the scene's start resets it). Errors go
 to the rig's ``status`` (and the console once per message); the handler never raises.
-Rigs a bake is stepping (``baking``) are left alone. A rig on the own kinematics whose only
-target is a point is stepped by the one-point servo of ``point_servo.py``.
+Rigs a bake is stepping (``baking``) are left alone. Every rig, whatever its targets, is one
+general step a frame (``RigSession.step``), as in a bake.
 """
 
 import numpy as np
 
 from .errors import RigError
 from .keys import replace_channel_keys, replace_keys
-from .point_servo import LABELS, PointServo, single_point
 from .session import RigSession, frame_time_step
-from .targets import TargetReader
 
 ERROR_PROPERTY = "eye_servo_error"
 
@@ -34,8 +32,6 @@ class LiveRig:
         self.previous_channels = None
         self.perception = None         # passive perception (behavior.Perception) when it is on
         self.rest_q = state.q.copy()   # where passive perception rests: the pose it started from
-        self.point = None              # the one-point servo (point_servo.py) while it applies
-        self.point_state = None        # the state it last made (else it starts again from ``state``)
 
 
 _rigs = {}
@@ -123,16 +119,12 @@ def servo_live_rig(armature, scene, depsgraph):
     session = entry.session
     use_model = entry.use_model
     dt = frame_time_step(scene)
-    error = _point_step(entry, depsgraph, dt) if use_model and entry.perception is None else None
-    if error is not None:
-        labels = LABELS
-    else:
-        if not use_model:
-            entry.state.write()
-            depsgraph.update()
-        outcome = session.step(entry.state, depsgraph, dt, use_model=use_model, select=entry.perception,
-                               rest_q=entry.rest_q)
-        entry.state, error, labels = outcome.state, outcome.error, outcome.labels
+    if not use_model:
+        entry.state.write()
+        depsgraph.update()
+    outcome = session.step(entry.state, depsgraph, dt, use_model=use_model, select=entry.perception,
+                           rest_q=entry.rest_q)
+    entry.state, error, labels = outcome.state, outcome.error, outcome.labels
     entry.frame = frame
     entry.state.write()
     if entry.perception is not None:
@@ -140,36 +132,6 @@ def servo_live_rig(armature, scene, depsgraph):
     settings.error_norm = float(np.linalg.norm(error))
     if settings.record:
         entry.previous_channels = key_frame(armature, entry.state, frame, error, labels, entry.previous_channels)
-
-
-def _point_step(entry, depsgraph, dt):
-    """One live frame on the one-point servo (``point_servo.py``, the own kinematics): the error
-    before the step, or None when the rig's targets are not one point (the general step runs)."""
-    session = entry.session
-    found = single_point(TargetReader(session.settings, session.intrinsics, session.spheres))
-    if found is None:
-        if entry.point is not None:               # back to the general step: its estimate starts afresh
-            entry.point = None
-            session.reset_motion()
-        return None
-    obj, target = found
-    if entry.point is None:
-        entry.point = PointServo.for_target(session, target)
-        if entry.point is None:                   # weights the general step must explain
-            return None
-        session.reset_motion()                    # the plain estimate keeps a history of its own
-    else:
-        entry.point.aim(target)
-    if entry.point_state is not entry.state:      # a jump, or a general step since: start from the state
-        entry.point.start(entry.state)
-    session.ensure_model(depsgraph)
-    try:
-        point = tuple(obj.evaluated_get(depsgraph).matrix_world.translation)
-    except ReferenceError:
-        raise RigError(f"target {target.index + 1}'s object was deleted") from None
-    _, _, error, _ = entry.point.step(point, dt)
-    entry.state = entry.point_state = entry.point.chain_state()
-    return np.array(error)
 
 
 def on_frame_change(scene, depsgraph):

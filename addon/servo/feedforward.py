@@ -4,11 +4,8 @@ The paper's Figure 4 shows a constant lag while the ball moves, which "can be fu
 compensated by introducing a term" that accounts for the target's own motion. Between
 two frames the features change by s_k - s_k-1 = H dq + dt ds/dt: the part H dq is due to
 the chain's own motion dq = q_k - q_k-1, the rest is the target's. ``TargetMotion``
-estimates ds/dt from successive frames (optionally smoothed) for ``servo_step``;
-``update_plain`` does the same on Python lists (the bake's one-point loop).
+estimates ds/dt from successive frames (optionally smoothed) for ``servo_step``.
 """
-
-from operator import add, mul, sub
 
 import numpy as np
 
@@ -52,23 +49,4 @@ class TargetMotion:
         else:
             self.estimate = None
         self._features, self._H, self._q = features.copy(), H.copy(), q.copy()
-        return self.estimate
-
-    def update_plain(self, features, rows, q, dt):
-        """``update`` on Python lists: features (l,), the rows of H (l lists of n), q (n,).
-
-        Returns ds/dt as a list, or None; the history it keeps is for ``update_plain`` only.
-        """
-        previous = self._features
-        if previous is not None and len(previous) == len(features) and len(self._q) == len(q):
-            dq = list(map(sub, q, self._q))
-            raw = [(f - p - 0.5 * sum(map(mul, map(add, row, old), dq))) / dt
-                   for f, p, row, old in zip(features, previous, rows, self._H)]
-            if self.estimate is None or len(self.estimate) != len(raw) or self.smoothing == 0.0:
-                self.estimate = raw
-            else:
-                self.estimate = [self.smoothing * e + (1.0 - self.smoothing) * r for e, r in zip(self.estimate, raw)]
-        else:
-            self.estimate = None
-        self._features, self._H, self._q = list(features), rows, list(q)
         return self.estimate

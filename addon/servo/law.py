@@ -29,22 +29,19 @@ Per-joint ``weights`` (>= 0) give the weighted pseudo-inverse D (H D)^+ with D =
 (sqrt(w)): a joint of weight 4 moves about twice as readily as one of weight 1, and a
 joint of weight 0 does not move at all.
 
-One general step for every task: one eigendecomposition a step (``split.py``). The bake's one-point
-loop calls ``plain_main_step`` on Python lists for the frames where the step is only the main
-task of one well-conditioned point (nothing braked, nothing held, nothing weak); it returns
-the general step's result or None (tests/servo/test_law_paths.py).
+One general step for every task, the bake's and the live handler's alike: one eigendecomposition
+a step (``split.py``).
 """
 
 import math
 from dataclasses import dataclass
-from operator import mul as _mul
 from typing import NamedTuple
 
 import numpy as np
 
 from .errors import ServoError
 from .limits import JointLimits, gradient_velocity, redundancy_velocity
-from .saturation import BOUND_MARGIN, bounded_least_squares, scale_into_box, step_is_within_limits, velocity_bounds
+from .saturation import bounded_least_squares, scale_into_box, step_is_within_limits, velocity_bounds
 from .split import split_task
 
 METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
@@ -144,104 +141,6 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
         if feature_velocity.shape != (l,) or not math.isfinite(float(feature_velocity.sum())):
             raise ServoError(f"the feature velocity must be {l} finite numbers")
     return H, error, q, scale, feature_velocity
-
-
-def plain_weights(weights, n):
-    """(usable, the per-joint ``weights`` as a list or None) for ``plain_main_step``: usable False
-    when they are not n non-negative finite numbers with a positive sum (the general path
-    explains why)."""
-    if weights is None:
-        return True, None
-    if not (isinstance(weights, np.ndarray) and weights.shape == (n,)):
-        return False, None
-    w = weights.tolist()
-    if min(w) < 0.0 or not math.isfinite(sum(w)) or sum(w) == 0.0:
-        return False, None
-    return True, w
-
-
-def plain_main_step(rows, error, q, dt, limits, settings, weights=None, feature_velocity=None):
-    """``_plain_main_step``, or None (the general path) for any input it cannot take as it is."""
-    try:
-        return _plain_main_step(rows, error, q, dt, limits, settings, weights, feature_velocity)
-    except (ArithmeticError, ValueError, TypeError):        # overflow, odd shapes: the general path explains
-        return None
-
-
-def _plain_main_step(rows, error, q, dt, limits, settings, weights, feature_velocity):
-    """q' (a list) of ``servo_step`` when it reduces to the main task, for one or two rows of H
-    (one image point: nearly every frame of a bake), all given as Python lists, in plain Python
-    arithmetic (a numpy call costs about as much as this whole function on arrays this small);
-    None when the general path is needed.
-
-    It is the same arithmetic as the general path takes there: q' = D (H D)^T ((H D)(H D)^T)^-1 r
-    with r = -lambda e - (1 - lambda dt) ds/dt, returned only when
-    the general path would return it unchanged: the rows well conditioned (no weak direction, ``split.py``),
-    no axis past its activation threshold (GRADIENT) or critical at q + q' dt (REDUNDANCY),
-    and the step within the limits and speed limits. ``weights``: the joint weights w = D^2
-    (``plain_weights``), so that q' = W H^T (H W H^T)^-1 r. Any other case, bad input included,
-    goes to the general path (which explains bad input in plain words).
-    """
-    count, n = len(rows), len(q)
-    if not (1 <= count <= 2 and count < n and len(error) == count and limits.size == n):
-        return None
-    if not (isinstance(dt, float) and dt > 0.0 and math.isfinite(dt)):
-        return None
-    gain = settings.gain
-    rate = [-gain * e for e in error]
-    if feature_velocity is not None:
-        if len(feature_velocity) != count:
-            return None
-        keep = 1.0 - gain * dt
-        rate = [r - keep * f for r, f in zip(rate, feature_velocity)]
-    if count == 1:
-        (h0,) = rows
-        if len(h0) != n:
-            return None
-        wh0 = h0 if weights is None else list(map(_mul, weights, h0))
-        g = sum(map(_mul, wh0, h0))
-        if not 0.0 < g < math.inf:
-            return None
-        y0 = rate[0] / g
-        primary = [x * y0 for x in wh0]
-    else:
-        h0, h1 = rows
-        if not len(h0) == len(h1) == n:
-            return None
-        wh0 = h0 if weights is None else list(map(_mul, weights, h0))
-        wh1 = h1 if weights is None else list(map(_mul, weights, h1))
-        a = sum(map(_mul, wh0, h0))             # H W H^T
-        b = sum(map(_mul, wh0, h1))
-        c = sum(map(_mul, wh1, h1))
-        if not math.isfinite(a + b + c):
-            return None
-        largest = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
-        det = a * c - b * b
-        if not (largest > 0.0 and det > 0.0) or \
-                det / largest < settings.conditioning ** 2 * largest:
-            return None
-        y0 = (c * rate[0] - b * rate[1]) / det
-        y1 = (a * rate[1] - b * rate[0]) / det
-        primary = [x * y0 + y * y1 for x, y in zip(wh0, wh1)]
-    if not math.isfinite(sum(primary) + sum(q)):
-        return None
-    method = settings.method
-    redundancy, gradient = method == "REDUNDANCY", method == "GRADIENT"
-    for p, x, (lo, hi, inner_lo, inner_hi, top) in zip(primary, q, limits.as_rows(settings.rho, BOUND_MARGIN)):
-        step = p * dt
-        if redundancy:                      # critical at q + q' dt: the redundancy scheme brakes it
-            room = hi - x                   # (max(room, 0) and min(room, 0), written out)
-            if step > (0.0 if 0.0 > room else room):
-                return None
-            room = lo - x
-            if step < (0.0 if 0.0 < room else room):
-                return None
-        elif gradient and (x > hi or x < lo):
-            return None                     # past a threshold: the gradient of h_s is not zero
-        predicted = x + step
-        if predicted < inner_lo or predicted > inner_hi or p > top or -p > top:
-            return None                     # the final guarantee would change the step
-    return primary
 
 
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,

@@ -64,17 +64,6 @@ class JointLimits:
     def size(self):
         return self.lower.size
 
-    def as_rows(self, rho, relative_margin):
-        """Per joint, (activation lower, activation upper, inner lower, inner upper, max speed) as Python
-        floats, cached: the law's plain-arithmetic step (``law.plain_main_step``) reads them every frame."""
-        key = ("rows", rho, relative_margin)
-        cache = self._cache
-        found = cache.get(key)
-        if found is None:
-            columns = (*self.thresholds(rho), *self.inner_bounds(relative_margin), self.max_velocity)
-            found = cache[key] = list(zip(*(a.tolist() for a in columns)))
-        return found
-
     def inner_bounds(self, relative_margin):
         """The limits moved inward by relative_margin * (1 + |limit|) (never past each other)."""
         key = ("inner", relative_margin)

@@ -120,9 +120,25 @@ def cylinder_to_lines(point, direction, radius, desired_lines):
 
 
 def _collinear(points):
-    centred = points - points.mean(axis=0)
-    singular = np.linalg.svd(centred, compute_uv=False)
-    return singular[0] < 1e-12 or singular[1] < 1e-9 * singular[0]
+    """True when the points (N, 2 or 3) lie on one line: every one's distance from the line through
+    the first and the farthest from it is below 1e-9 of that length (or the points coincide).
+
+    Plain Python on the few corners of a polygon (twice a frame in a bake; an SVD cost ten times more).
+    """
+    rows = points.tolist()
+    origin = rows[0]
+    offsets = [[c - o for c, o in zip(row, origin)] for row in rows[1:]]
+    lengths = [sum(c * c for c in d) for d in offsets]
+    longest = max(lengths)
+    if longest < 1e-24:
+        return True
+    axis = offsets[lengths.index(longest)]
+    for d, length in zip(offsets, lengths):
+        along = sum(a * b for a, b in zip(d, axis))
+        across = length * longest - along * along           # |d|^2 |axis|^2 sin^2, >= 0 up to rounding
+        if across > 1e-18 * longest * longest:
+            return False
+    return True
 
 
 def stack_tasks(tasks, weights=None):

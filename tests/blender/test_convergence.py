@@ -14,7 +14,6 @@ of the chain (inside every limit) and their desired features are what the eye se
 starts from the rest pose.
 """
 
-import math
 import os
 
 import addon_utils
@@ -23,7 +22,6 @@ import numpy as np
 import pytest
 from mathutils import Euler, Matrix, Vector
 
-import addon.rig.point_servo as point_servo_module
 import addon.rig.session as session_module
 from addon.rig.bake import Bake
 from addon.rig.session import RigSession
@@ -207,7 +205,6 @@ def bake(scene, armature, monkeypatch):
         return result
 
     monkeypatch.setattr(session_module, "servo_step", recording)
-    monkeypatch.setattr(point_servo_module, "servo_step", recording)
     job = Bake(scene, armature, 1, FRAMES, bpy.context.evaluated_depsgraph_get)
     while not job.done:
         job.advance()

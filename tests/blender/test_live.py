@@ -3,6 +3,7 @@ to the rig's status and never raise; registering twice leaves nothing behind."""
 
 import bpy
 import numpy as np
+import pytest
 
 from addon.rig.keys import read_keys
 from rigs import rig_with_ball
@@ -78,9 +79,9 @@ def test_register_twice_leaves_nothing_behind(addon):
         assert len(bpy.app.handlers.load_post) == load_handlers
 
 
-def _played(case, point_step):
+def _played(case):
     """Euler-angle state and keyed error of a live, recording rig played over frames 1-40 with the
-    ball keyed moving, on the one-point servo or (``point_step`` False) the general step."""
+    ball keyed moving (one general step a frame)."""
     import importlib
     live = importlib.import_module("eye_servo.addon.rig.live")       # the registered add-on's handler
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -95,32 +96,24 @@ def _played(case, point_step):
     if case == "weights, gradient":
         settings.limit_method, settings.body_weight, settings.eye_weight = "GRADIENT", 0.2, 5.0
         settings.targets[0].weight = 2.0
-    original = live._point_step
-    used = []
-    live._point_step = (lambda *args: used.append(1) or original(*args)) if point_step else (lambda *args: None)
-    try:
-        states, errors = [], []
-        for frame in range(1, 41):
-            if case == "jump" and frame == 20:
-                scene.frame_set(30)              # a jump in the middle: both re-read, then play on
-            scene.frame_set(frame)
-            states.append(live._rigs[armature.as_pointer()].state.euler.copy())
-            errors.append(settings.error_norm)
-    finally:
-        live._point_step = original
-    return np.array(states), np.array(errors), read_keys(armature, '["eye_servo_error"]', 0), len(used)
+    states, errors = [], []
+    for frame in range(1, 41):
+        if case == "jump" and frame == 20:
+            scene.frame_set(30)              # a jump in the middle: re-read, then play on
+        scene.frame_set(frame)
+        states.append(live._rigs[armature.as_pointer()].state.euler.copy())
+        errors.append(settings.error_norm)
+    return np.array(states), np.array(errors), read_keys(armature, '["eye_servo_error"]', 0)
 
 
-def test_live_point_servo_plays_what_the_general_step_plays():
+def test_live_play_servoes_a_moving_point_and_keys_each_frame():
     for case in ("default", "weights, gradient", "jump"):
-        states, errors, keyed, used = _played(case, True)
-        reference, reference_errors, reference_keyed, _ = _played(case, False)
-        assert used > 30, case                                         # the one-point servo did step
-        np.testing.assert_allclose(states, reference, atol=1e-6, err_msg=case)
-        np.testing.assert_allclose(errors, reference_errors, atol=1e-6, err_msg=case)
-        np.testing.assert_array_equal(keyed[0], reference_keyed[0])
-        np.testing.assert_allclose(keyed[1], reference_keyed[1], atol=1e-6, err_msg=case)
+        states, errors, keyed = _played(case)
+        assert np.ptp(states, axis=0).max() > 0.05, case              # the chain moved
         assert errors[-1] < 0.5 * errors[1], (case, errors)            # it servoed
+        assert 40.0 in keyed[0] and 2.0 in keyed[0], case              # recorded as it played
+        played = dict(zip(keyed[0], keyed[1]))
+        assert played[40.0] == pytest.approx(errors[-1], abs=1e-6), case
 
 
 def test_a_bake_s_checks_do_not_servo_a_live_recording_rig(empty_scene):

@@ -75,6 +75,30 @@ def test_sphere_matches_finite_differences(form):
         check(sphere_feature(C, R, form), lambda P, D: sphere_feature(P(C), R, form).value)
 
 
+@pytest.mark.parametrize("form", ["CENTROID_AREA", "CENTROID_RADIUS"])
+def test_the_sphere_closed_form_is_the_general_moment_path(form):
+    """The centroid forms take the outline in closed form: the same as the conic and the six moment rows."""
+    from addon.servo.features import sphere_ellipse
+    rng = np.random.default_rng(15)
+    for _ in range(TRIALS):
+        C = random_visible_point(rng, depth=(0.8, 8.0), spread=0.6)
+        R = rng.uniform(0.02, 0.5) * C[2]
+        if C[2] <= R:
+            continue
+        ellipse, plane = sphere_ellipse(C, R)
+        value, L = ellipse.features(plane)
+        rows = [1, 2, 0]
+        if form == "CENTROID_AREA":
+            want_value, want_L = value[rows], L[rows]
+        else:
+            radius = np.sqrt(value[0] / np.pi)
+            want_value = np.array([value[1], value[2], radius])
+            want_L = np.vstack([L[1], L[2], L[0] / (2.0 * np.pi * radius)])
+        feature = sphere_feature(C, R, form)
+        np.testing.assert_allclose(feature.value, want_value, rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(feature.interaction, want_L, rtol=1e-10, atol=1e-11 * np.abs(want_L).max())
+
+
 def test_sphere_outline_is_the_tangent_cone():
     """Points on the ellipse are the projections of the sphere's tangent rays."""
     rng = np.random.default_rng(6)
@@ -175,45 +199,3 @@ def test_cylinder_limbs_are_tangent_to_the_cylinder():
 def test_degenerate_primitives_raise(make):
     with pytest.raises(ServoError):
         make()
-
-
-def test_the_plain_point_rows_are_l_times_j():
-    # eq. 4: H = L J, with the point's motion per joint -v - w x X for the joint's camera twist (v, w)
-    from addon.servo.features import point_rows, point_value
-    rng = np.random.default_rng(3)
-    for _ in range(TRIALS):
-        X = random_visible_point(rng)
-        J = rng.normal(size=(6, 7))
-        motions = [tuple(-J[:3, i] - np.cross(J[3:, i], X)) for i in range(7)]
-        x, y, row_x, row_y = point_rows(tuple(X), motions)
-        assert point_value(tuple(X)) == (x, y)
-        feature = point_feature(X)
-        np.testing.assert_allclose((x, y), feature.value, rtol=1e-12)
-        np.testing.assert_allclose(np.array([row_x, row_y]), feature.interaction @ J, rtol=1e-9, atol=1e-12)
-    for bad, words in (((0.1, 0.0, -0.5), "behind the eye"), ((0.1, 0.0, 0.0), "behind the eye"),
-                       ((float("nan"), 0.0, 1.0), "NaN"), ((0.0, 0.0, float("inf")), "NaN")):
-        with pytest.raises(ServoError, match=words):
-            point_rows(bad, [])
-        with pytest.raises(ServoError, match=words):
-            point_value(bad)
-        with pytest.raises(ServoError, match=words):
-            point_feature(np.array(bad))          # the same words as the general path's feature
-
-
-def test_the_plain_feed_forward_is_the_numpy_one():
-    from addon.servo import TargetMotion
-    rng = np.random.default_rng(5)
-    for smoothing in (0.0, 0.4):
-        arrays, lists = TargetMotion(smoothing), TargetMotion(smoothing)
-        for frame in range(30):
-            if frame == 12:                       # a jump: both forget
-                arrays.reset()
-                lists.reset()
-            error, H, q = rng.normal(size=2), rng.normal(size=(2, 9)), rng.normal(size=9)
-            expected = arrays.update(error, H, q, 1 / 24)
-            got = lists.update_plain(error.tolist(), H.tolist(), q.tolist(), 1 / 24)
-            if expected is None:
-                assert got is None
-            else:
-                np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12)
-        assert got is not None

@@ -17,6 +17,8 @@ and the chain rule. The same holds for a sphere's outline with its limb plane, s
 point of the occluding contour moves, normal to the outline, as a fixed point would.
 """
 
+import math
+
 import numpy as np
 
 from ..errors import ServoError
@@ -109,6 +111,35 @@ class Ellipse:
         return value, np.vstack([L00, L_xc, L_yc, L_n20, L_n11, L_n02])
 
 
+def centroid_area_rows(area, xc, yc, sxx, sxy, syy, plane, radius_row=False):
+    """The interaction rows of (xc, yc, a), in that order (3x6), from the ellipse's area, centroid
+    and second centred moments (covariance) on the plane 1/Z = A x + B y + C, in scalar arithmetic;
+    ``radius_row``: the third row for r = sqrt(a / pi) instead of a.
+
+    The rows m00, m10, m01 of ``Ellipse.features`` written out (they need the moments up to the
+    second order only): the centroid and size forms of a sphere, every frame of a bake, without
+    building the 4x4 moment table and six moment rows.
+    """
+    A, B, C = plane
+    a = area
+    m10, m01 = a * xc, a * yc
+    m20, m11, m02 = a * (xc * xc + sxx), a * (xc * yc + sxy), a * (yc * yc + syy)
+    first = A * m10 + B * m01 + C * a
+    L00 = (-A * a, -B * a, 3.0 * first - C * a, 3.0 * m01, -3.0 * m10, 0.0)
+    L10 = (-first - A * m10, -B * m10, 4.0 * (A * m20 + B * m11 + C * m10) - C * m10,
+           4.0 * m11, -4.0 * m20 - a, m01)
+    L01 = (-A * m01, -first - B * m01, 4.0 * (A * m11 + B * m02 + C * m01) - C * m01,
+           4.0 * m02 + a, -4.0 * m11, -m10)
+    inverse = 1.0 / a
+    size = L00
+    if radius_row:                         # dr = da / (2 pi r)
+        factor = 1.0 / (2.0 * math.pi * math.sqrt(a / math.pi))
+        size = [v * factor for v in L00]
+    return np.array(([(u - xc * v) * inverse for u, v in zip(L10, L00)],
+                     [(u - yc * v) * inverse for u, v in zip(L01, L00)],
+                     size))
+
+
 def ellipse_feature(ellipse, plane, form):
     """Feature of an image ellipse in one of the forms ``CENTROID_AREA`` or ``MOMENTS``.
 
@@ -116,13 +147,19 @@ def ellipse_feature(ellipse, plane, form):
     ``MOMENTS`` is (xc, yc, n20, n11, n02) as ViSP's ``vpFeatureEllipse``;
     ``CENTROID_RADIUS`` is (xc, yc, r) with r = sqrt(a / pi), the apparent radius.
     """
-    value, L = ellipse.features(plane)
-    if form == "CENTROID_AREA":
-        return Feature(value[[1, 2, 0]], L[[1, 2, 0]])
     if form == "MOMENTS":
+        value, L = ellipse.features(plane)
         return Feature(value[1:], L[1:])
-    if form == "CENTROID_RADIUS":
-        radius = np.sqrt(value[0] / np.pi)
-        L_radius = L[0] / (2.0 * np.pi * radius)
-        return Feature(np.array([value[1], value[2], radius]), np.vstack([L[1], L[2], L_radius]))
-    raise ServoError(f"unknown ellipse form {form!r}: use 'CENTROID_AREA', 'CENTROID_RADIUS' or 'MOMENTS'")
+    if form not in ("CENTROID_AREA", "CENTROID_RADIUS"):
+        raise ServoError(f"unknown ellipse form {form!r}: use 'CENTROID_AREA', 'CENTROID_RADIUS' or 'MOMENTS'")
+    (sxx, sxy), (_, syy) = ellipse.covariance.tolist()
+    xc, yc = ellipse.centre.tolist()
+    return centroid_size_feature(float(ellipse.area), xc, yc, sxx, sxy, syy, tuple(plane), form)
+
+
+def centroid_size_feature(area, xc, yc, sxx, sxy, syy, plane, form):
+    """``CENTROID_AREA`` (xc, yc, a) or ``CENTROID_RADIUS`` (xc, yc, sqrt(a / pi)) of an ellipse given
+    by its area, centroid and covariance (``centroid_area_rows``)."""
+    radius = form == "CENTROID_RADIUS"
+    L = centroid_area_rows(area, xc, yc, sxx, sxy, syy, plane, radius)
+    return Feature(np.array((xc, yc, math.sqrt(area / math.pi) if radius else area)), L)

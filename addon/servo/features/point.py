@@ -1,11 +1,9 @@
 """Point feature: normalized image coordinates (x, y) and their interaction matrix (eq. 14).
 
 Several points stacked (eq. 13) describe a segment or a polygon such as the four
-corners of a painting. ``point_rows`` gives one point's rows of H = L J (eq. 4) in plain
-Python arithmetic from the point's motion in the camera frame (a bake's hot path).
+corners of a painting.
 """
 
-import math
 
 import numpy as np
 
@@ -31,38 +29,6 @@ def point_feature(point):
         raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
     x, y = X / Z, Y / Z
     return Feature(np.array((x, y)), point_interaction(x, y, Z))
-
-
-def point_rows(point, motions=()):
-    """(x, y, row_x, row_y) of one 3D point (camera frame) and its rows of H = L J, in plain Python.
-
-    ``motions`` holds, per joint, dX/dq_i: the point's velocity in the camera frame when
-    joint i moves at unit speed (for a camera twist (v, w) it is -v - w x X). The rows are
-    then the derivative of the projection x = X/Z, y = Y/Z:
-
-        dx/dq_i = (dX - x dZ) / Z,    dy/dq_i = (dY - y dZ) / Z,
-
-    which is eq. 14's L applied to the joint's twist, without forming J or L. Raises the same
-    ``ServoError`` as ``point_feature`` for a point behind the eye.
-    """
-    X, Y, Z = point
-    if not (Z > MIN_DEPTH and math.isfinite(X + Y + Z)):
-        if not math.isfinite(X + Y + Z):
-            raise ServoError("point contains NaN or infinite values")
-        raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
-    inv_z = 1.0 / Z
-    x, y = X / Z, Y / Z                    # as point_feature
-    row_x = [(dX - x * dZ) * inv_z for dX, _, dZ in motions]
-    row_y = [(dY - y * dZ) * inv_z for _, dY, dZ in motions]
-    return x, y, row_x, row_y
-
-
-def point_value(point):
-    """(x, y) of one 3D point (camera frame) in plain Python: ``point_rows`` without the rows."""
-    X, Y, Z = point
-    if not (Z > MIN_DEPTH and math.isfinite(X + Y + Z)):
-        point_rows(point)                  # raises the words of the case
-    return X / Z, Y / Z
 
 
 def points_feature(points):

@@ -9,10 +9,12 @@ Eq. 15 of the paper is the centred case; there its third column reads pi R^2 / z
 the area of a centred disk varies as 2 a / Z (finite differences agree with this module).
 """
 
+import math
+
 import numpy as np
 
 from ..errors import ServoError, finite_array
-from .ellipse import Ellipse, ellipse_feature
+from .ellipse import Ellipse, centroid_size_feature, ellipse_feature
 
 
 def sphere_ellipse(centre, radius):
@@ -31,6 +33,47 @@ def sphere_ellipse(centre, radius):
 
 
 def sphere_feature(centre, radius, form="CENTROID_AREA"):
-    """Feature of a sphere (centre in the camera frame): see ``ellipse_feature`` for ``form``."""
-    ellipse, plane = sphere_ellipse(centre, radius)
-    return ellipse_feature(ellipse, plane, form)
+    """Feature of a sphere (centre in the camera frame): see ``ellipse_feature`` for ``form``.
+
+    The centroid forms (every frame of a bake) take the outline in closed form, in scalar
+    arithmetic: with k = |X0|^2 - R^2 and the cone's conic M = X0 X0^T - k I, the outline's
+    centre is (X Z, Y Z) / (Z^2 - R^2), its shape matrix S = -Q / (M_33 + b . centre)
+    (Q = M[:2, :2], b = M[:2, 2]) and its covariance S^-1 / 4, as ``Ellipse.from_conic``.
+    """
+    if form not in ("CENTROID_AREA", "CENTROID_RADIUS"):
+        ellipse, plane = sphere_ellipse(centre, radius)
+        return ellipse_feature(ellipse, plane, form)
+    X, Y, Z, radius = _checked(centre, radius)
+    r2 = radius * radius
+    k = X * X + Y * Y + Z * Z - r2
+    q11, q12, q22 = X * X - k, X * Y, Y * Y - k                 # Q = M[:2, :2]
+    b1, b2 = X * Z, Y * Z
+    det_q = q11 * q22 - q12 * q12                               # = k (Z^2 - R^2) > 0
+    xc = -(q22 * b1 - q12 * b2) / det_q
+    yc = -(q11 * b2 - q12 * b1) / det_q
+    value_at_centre = Z * Z - k + b1 * xc + b2 * yc
+    if not (det_q > 0.0 and value_at_centre > 0.0 and -q11 > 0.0):
+        raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)")
+    # S = -Q / v; covariance S^-1 / 4 = -v Q^-1 / 4; area pi / sqrt(det S) = pi v / sqrt(det Q)
+    scale = -value_at_centre / (4.0 * det_q)
+    sxx, sxy, syy = scale * q22, -scale * q12, scale * q11
+    area = math.pi * value_at_centre / math.sqrt(det_q)
+    return centroid_size_feature(area, xc, yc, sxx, sxy, syy, (X / k, Y / k, Z / k), form)
+
+
+def _checked(centre, radius):
+    """(X, Y, Z, R) as floats, with ``sphere_ellipse``'s checks and words."""
+    try:
+        X, Y, Z = (float(v) for v in np.asarray(centre, dtype=float).reshape(3))
+        radius = float(radius)
+    except (TypeError, ValueError) as exc:
+        raise ServoError(f"the sphere centre must be 3 numbers and its radius a number, got {centre!r}, {radius!r}") from exc
+    if not math.isfinite(X + Y + Z + radius):
+        raise ServoError("the sphere centre or radius contains NaN or infinite values")
+    if radius <= 0.0:
+        raise ServoError(f"the sphere radius must be positive, got {radius}")
+    if X * X + Y * Y + Z * Z - radius * radius <= 1e-12:
+        raise ServoError("the eye is inside the target sphere")
+    if Z <= radius:
+        raise ServoError("the target sphere is not entirely in front of the eye")
+    return X, Y, Z, radius
