@@ -162,7 +162,6 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     split = split_task(Hs, settings.rank_tolerance, settings.conditioning)
     m = split.rank
     primary, _ = split.solve(rate, settings.weak_reach / dt)   # (J1 D)^# d e1/dt, scaled coordinates
-    kernel = split.kernel                                  # orthonormal basis of Ker J1 D (n x n-m)
     if scale is not None:
         primary *= scale
 
@@ -172,6 +171,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         if z.shape != (n,) or not math.isfinite(float(z.sum())):
             raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
         if m < n:                                          # weighted projector D E E^T D^-1 on Ker J1
+            kernel = split.kernel
             unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
             wanted = kernel @ (kernel.T @ unscaled)
             if scale is not None:
@@ -181,10 +181,12 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     critical = None
     if settings.method == "REDUNDANCY":
         moving = primary if wanted is None else primary + wanted
-        scaled_kernel = None if m == n else (kernel if scale is None else scale[:, None] * kernel)
+        scaled_kernel = None
+        if m < n:                                          # E (D E when weighted), made only if an axis is critical
+            scaled_kernel = (lambda: split.kernel) if scale is None else (lambda: scale[:, None] * split.kernel)
         secondary, critical = redundancy_velocity(q, moving, scaled_kernel, limits, settings.rho, settings.rho1, dt)
     elif settings.method == "GRADIENT" and m < n:
-        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (kernel, scale))
+        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (lambda: split.kernel, scale))
     if wanted is not None:
         secondary = wanted if secondary is None else wanted + secondary
     velocity = primary if secondary is None else primary + secondary
@@ -194,7 +196,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     if step_is_within_limits(q, velocity, limits, dt):
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak)
     lower, upper = velocity_bounds(q, limits, dt)
-    velocity, s, saturated = scale_into_box(primary, secondary, kernel if m < n else None, lower, upper, scale)
+    velocity, s, saturated = scale_into_box(primary, secondary, split.kernel if m < n else None, lower, upper, scale)
     bent = False
     if s < BEND_BELOW:
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,

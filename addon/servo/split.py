@@ -1,23 +1,28 @@
 """The main task split once a step: rank, combination matrix, filtered inverse and kernel (eq. 1, 6).
 
-One symmetric eigendecomposition of the joint-space Gram matrix (H D)^T (H D) = V diag(sigma^2) V^T
-gives everything the law needs:
+One symmetric eigendecomposition of the smaller Gram matrix of H D gives everything the law needs:
+(H D)(H D)^T = U diag(sigma^2) U^T (l x l) when the task has fewer rows than the chain has joints
+(the usual case: a point on a 9-joint chain, a painting on 12), else (H D)^T (H D) = V diag(sigma^2)
+V^T (n x n). Then:
 
 * the rank m of H (singular values above ``rank_tolerance`` x the largest), so that
   J1 = C H with C = U_m^T (eq. 6) is m x n and full rank, and J1^+ C e = H^+ e;
-* the main task's joint velocity (J1 D)^# r for a wanted feature rate r. Directions with sigma
-  at least ``conditioning`` x the largest are inverted exactly (1/sigma). A weaker direction (an
-  eye translation a spine's rotations make only with lever arms of centimetres) would ask for
-  joint velocities 1/sigma times its error: steps far outside the range where H is valid, the
-  error jumping instead of falling. It is inverted exactly while the step it asks for stays
-  within ``reach``, and damped by the smallest nu that keeps it there beyond (1/(sigma^2 + nu)
-  on sigma U^T r: a trust region, Levenberg-Marquardt on the weak directions only). Near the
-  goal the steps are small and every direction is exact again, so the error still converges;
+* the main task's joint velocity (J1 D)^# r for a wanted feature rate r, as
+  (H D)^T U_m diag(1 / (sigma^2 + nu)) U_m^T r (= V_m diag(sigma / (sigma^2 + nu)) U_m^T r).
+  Directions with sigma at least ``conditioning`` x the largest are inverted exactly (nu = 0). A
+  weaker direction (an eye translation a spine's rotations make only with lever arms of
+  centimetres) would ask for joint velocities 1/sigma times its error: steps far outside the range
+  where H is valid, the error jumping instead of falling. It is inverted exactly while the step it
+  asks for stays within ``reach``, and damped by the smallest nu that keeps it there beyond (a
+  trust region: Levenberg-Marquardt on the weak directions only). Near the goal the steps are small
+  and every direction is exact again, so the error still converges;
 * an orthonormal basis E of Ker (J1 D), for the secondary task and the joint-limit schemes
-  (eq. 1, 9-12): E is exact to rounding, so their motion never disturbs the task.
+  (eq. 1, 9-12): E is exact to rounding, so their motion never disturbs the task. It is computed
+  when first asked for (``kernel``): a step where no joint nears a limit and no secondary task is
+  given never needs it.
 
-The Gram matrix squares the condition number: singular values are resolved down to about
-1e-7 of the largest, below the default rank tolerance (1e-6) and far below the weak threshold (0.1).
+A Gram matrix squares the condition number: singular values are resolved down to about 1e-7 of the
+largest, below the default rank tolerance (1e-6) and far below the weak threshold (0.1).
 """
 
 import math
@@ -32,39 +37,58 @@ except ImportError:         # pragma: no cover - another numpy layout
     _eigh = np.linalg.eigh
 
 _add = np.add.reduce
-_maximum = np.maximum
 
 
 class TaskSplit:
-    """H D split once: ``top`` its largest singular value, ``rank`` m, ``kernel`` E (n x n-m),
-    ``solve(r, reach)`` = (J1 D)^# r, and ``weak``: how many of the m directions are weak
-    (sigma < epsilon)."""
+    """H D split once: ``top`` its largest singular value, ``rank`` m, ``kernel`` E (n x n-m, made
+    when first asked for), ``solve(r, reach)`` = (J1 D)^# r, and ``weak``: how many of the m
+    directions are weak (sigma < conditioning x top)."""
 
-    __slots__ = ("Hs", "top", "rank", "kernel", "weak", "_basis", "_squares")
+    __slots__ = ("Hs", "top", "rank", "weak", "_left", "_basis", "_squares", "_sigmas", "_kernel")
 
-    def __init__(self, Hs, top, rank, kernel, weak, basis, squares):
+    def __init__(self, Hs, top, rank, weak, left, basis, squares, kernel=None):
         self.Hs = Hs
         self.top = top
         self.rank = rank
-        self.kernel = kernel
         self.weak = weak
+        self._left = left              # basis: U_m (l x m) when True, else V_m (n x m)
         self._basis = basis
-        self._squares = squares
+        self._squares = squares        # sigma^2 of the m directions, ascending
+        self._sigmas = None
+        self._kernel = kernel
+
+    @property
+    def kernel(self):
+        """E: an orthonormal basis of Ker (J1 D), n x (n - m)."""
+        kernel = self._kernel
+        if kernel is None:
+            n = self.Hs.shape[1]
+            _, vectors = _eigh(self.Hs.T @ self.Hs)         # ascending: the n - m smallest span the kernel
+            kernel = self._kernel = vectors[:, :n - self.rank]
+        return kernel
 
     def solve(self, rate, reach=math.inf):
         """(J1 D)^# r in scaled coordinates, and the damping nu = mu^2 it took (0: the exact inverse).
 
-        V diag(1 / (sigma^2 + nu_i)) V^T (H D)^T r, with nu_i = 0 for the strong directions and,
-        for the weak ones, the smallest nu >= 0 that keeps their part of the velocity within
-        ``reach`` (a trust region: Levenberg-Marquardt on the weak directions only).
+        (H D)^T U diag(1 / (sigma^2 + nu_i)) U^T r, with nu_i = 0 for the strong directions and, for
+        the weak ones, the smallest nu >= 0 that keeps their part of the velocity within ``reach``.
         """
-        basis, squares = self._basis, self._squares
+        basis, squares, weak = self._basis, self._squares, self.weak
+        if self._left:
+            coefficients = rate @ basis                     # U^T r
+            if weak:
+                sigmas = self._sigmas
+                if sigmas is None:
+                    sigmas = self._sigmas = np.sqrt(squares)
+                nu = _trust_damping(coefficients[:weak] * sigmas[:weak], squares[:weak], reach)
+                if nu:
+                    squares = squares.copy()
+                    squares[:weak] += nu
+            else:
+                nu = 0.0
+            return self.Hs.T @ (basis @ (coefficients / squares)), nu
         projected = (self.Hs.T @ rate) @ basis              # V^T (H D)^T r = sigma U^T r
-        weak = self.weak
-        if not weak:
-            return basis @ (projected / squares), 0.0
-        h, low = projected[:weak], squares[:weak]         # ascending: the weak ones first
-        nu = _trust_damping(h, low, reach)
+        nu = _trust_damping(projected[:weak], squares[:weak], reach) if weak else 0.0
         if nu:
             squares = squares.copy()
             squares[:weak] += nu
@@ -73,24 +97,27 @@ class TaskSplit:
 
 def _trust_damping(h, squares, reach):
     """Smallest nu >= 0 with |h / (squares + nu)| <= reach (Newton on 1/|.|, Hebden's iteration)."""
-    size = float(np.sqrt(((h / squares) ** 2).sum()))
+    h, squares = h.tolist(), squares.tolist()              # a few values: plain arithmetic
+    size = math.sqrt(sum((a / b) ** 2 for a, b in zip(h, squares)))
     if size <= reach:
         return 0.0
     nu = 0.0
     for _ in range(30):
-        inverse = 1.0 / (squares + nu)
-        part = h * inverse
-        size = float(np.sqrt(part @ part))
+        inverse = [1.0 / (b + nu) for b in squares]
+        part = [a * i for a, i in zip(h, inverse)]
+        size = math.sqrt(sum(p * p for p in part))
         if size <= reach * (1.0 + 1e-6):
             break
-        slope = float((part * part) @ inverse) / size      # -d|part|/dnu
+        slope = sum(p * p * i for p, i in zip(part, inverse)) / size       # -d|part|/dnu
         nu += (size - reach) / slope * (size / reach)      # Newton on 1/|part(nu)|: converges from below
     return nu
 
 
 def split_task(Hs, rank_tolerance=1e-6, conditioning=1e-1):
-    """``TaskSplit`` of H D (l x n): one eigendecomposition of the n x n Gram matrix."""
-    gram = Hs.T @ Hs
+    """``TaskSplit`` of H D (l x n): one eigendecomposition of the smaller Gram matrix."""
+    l, n = Hs.shape
+    left = l < n
+    gram = Hs @ Hs.T if left else Hs.T @ Hs
     if not math.isfinite(_add(_add(gram))):
         raise ServoError("H contains NaN or infinite values")
     squares, vectors = _eigh(gram)                        # ascending
@@ -98,10 +125,13 @@ def split_task(Hs, rank_tolerance=1e-6, conditioning=1e-1):
     if top < 1e-24:
         raise ServoError("the task does not depend on the chain's joints (H is zero): "
                          "nothing the chain does changes what the eye sees")
-    n = squares.size
+    size = squares.size
     cut = rank_tolerance * rank_tolerance * top
-    m = n if squares[0] > cut else int(np.count_nonzero(squares > cut))
-    m = min(m, Hs.shape[0])                               # at most l independent rows
-    kept = squares[n - m:]
-    weak = int(np.count_nonzero(kept < conditioning * conditioning * top))
-    return TaskSplit(Hs, math.sqrt(top), m, vectors[:, :n - m], weak, vectors[:, n - m:], kept)
+    m = size if squares[0] > cut else int(np.count_nonzero(squares > cut))
+    m = min(m, l, n)                                      # at most l independent rows
+    kept = squares[size - m:]
+    weak = int(np.count_nonzero(kept < conditioning * conditioning * top)) if kept[0] < conditioning * conditioning * top else 0
+    basis = vectors[:, size - m:]
+    if left:
+        return TaskSplit(Hs, math.sqrt(top), m, weak, True, basis, kept)
+    return TaskSplit(Hs, math.sqrt(top), m, weak, False, basis, kept, vectors[:, :n - m])
