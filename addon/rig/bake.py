@@ -25,9 +25,11 @@ from mathutils import Matrix
 from .chain import build_chain
 from .errors import RigError
 from .keys import remove_keys, replace_channel_keys, replace_keys
+from .layer import key_totals, layer_keys_target, remove_layer_keys
 from .live import ERROR_PROPERTY, baking, write_error_properties
 from .pose import channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
+from .trajectory import CHECK_TOLERANCE, Trajectory, foreign_frame_handlers
 from .walk import MIN_REACH, leg_bones, leg_reach, step_feet, user_leg_keys, walk_bones
 
 #: Passive perception: keyed each frame with the index of the target looked at (-1: at rest).
@@ -104,7 +106,6 @@ class Bake:
     def _plan_without_frame_changes(self, depsgraph):
         """On the own kinematics, the frame changes only move the targets: when their motion (and
         the chain's root) follows from their own F-Curves, compute it for the whole range now."""
-        from .trajectory import Trajectory, foreign_frame_handlers
         foreign = foreign_frame_handlers()
         if foreign:
             self.frame_reason = f"other frame-change handlers may move things ({', '.join(foreign)})"
@@ -129,7 +130,6 @@ class Bake:
         root's frame and the eye camera's offset at the current frame: the last guard against a motion
         the rules of ``trajectory.unsupported`` and ``RigSession.root_motion`` do not foresee.
         None when they agree, else what differs."""
-        from .trajectory import CHECK_TOLERANCE
         scene, chain = self.scene, self.session.chain
 
         def frame_of_chain():
@@ -261,7 +261,6 @@ class Bake:
         return paths, columns, names
 
     def _finish_layered(self, frames):
-        from .layer import key_totals, layer_keys_target
         self._unmute_layer()
         paths, columns, names = self._channels()
         layer, _ = key_totals(self.armature, paths, frames, np.hstack(columns), group_names=names)
@@ -318,7 +317,6 @@ class Bake:
 def clear_baked_keys(armature, frame_start, frame_end):
     """Remove the generated keys of the chain's channels and of the error properties in the range,
     in the armature's action and in its gaze layer (which goes when it is left empty)."""
-    from .layer import remove_layer_keys
     chain = build_chain(armature, armature.eye_servo)
     removed = 0
     paths = []

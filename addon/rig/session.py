@@ -19,6 +19,7 @@ from .chain import build_chain, check_even_scale
 from .errors import RigError
 from .keys import fcurves_of
 from .kinematics import ChainModel, chain_jacobian
+from .layer import track_channels
 from .pose import ChainState
 from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
 from .trajectory import TRANSFORM_PATHS, animation_reason, unsupported
@@ -81,7 +82,6 @@ def _depends_on(obj, armature, chain_bones, seen=None):
 
 def _animated_paths(armature):
     """Data paths the armature's animation drives: its action, its enabled NLA strips, its drivers."""
-    from .layer import track_channels
     paths = {fcurve.data_path for fcurve in fcurves_of(armature) or ()}
     anim_data = armature.animation_data
     if anim_data is not None:

@@ -8,6 +8,7 @@ ellipse, a polygon on a polygon, a cylinder on two lines. Primitives are given i
 camera frame (``camera.py``); image primitives in normalized coordinates.
 """
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -63,20 +64,26 @@ def sphere_to_circle(centre, radius, desired_centre, desired_radius, size="AREA"
     ``size`` ``AREA`` regulates the outline's area (pi r*^2, as eq. 15); ``RADIUS`` its
     apparent radius sqrt(a / pi), which varies more evenly with distance.
     """
-    desired_centre = finite_array(desired_centre, "desired centre", (2,))
-    desired_radius = float(finite_array(desired_radius, "desired apparent radius", ()))
-    if desired_radius <= 0.0:
-        raise ServoError(f"the desired apparent radius must be positive, got {desired_radius}")
+    desired_x, desired_y = finite_array(desired_centre, "desired centre", (2,)).tolist()
+    try:
+        desired_radius = float(desired_radius)
+    except (TypeError, ValueError):
+        raise ServoError(f"the desired apparent radius must be a number, got {desired_radius!r}") from None
+    if not (desired_radius > 0.0 and math.isfinite(desired_radius)):
+        raise ServoError(f"the desired apparent radius must be a positive number, got {desired_radius}")
     if size == "AREA":
         f = sphere_feature(centre, radius, "CENTROID_AREA")
-        desired_size, label = np.pi * desired_radius ** 2, "area"
+        desired_size, label = math.pi * desired_radius ** 2, "area"
     elif size == "RADIUS":
         f = sphere_feature(centre, radius, "CENTROID_RADIUS")
         desired_size, label = desired_radius, "radius"
     else:
         raise ServoError(f"sphere size must be one of {SPHERE_SIZES}, got {size!r}")
-    desired = np.array([desired_centre[0], desired_centre[1], desired_size])
-    return Task(f.value - desired, f.interaction, ("x", "y", label))
+    value = f.value
+    value[0] -= desired_x                                   # the feature's own array: e = s - s*
+    value[1] -= desired_y
+    value[2] -= desired_size
+    return Task(value, f.interaction, ("x", "y", label))
 
 
 def sphere_to_point(centre, radius, desired_centre):
@@ -105,8 +112,13 @@ def polygon_to_polygon(corners, desired_corners):
     if _collinear(corners) or _collinear(desired_corners):
         raise ServoError("the polygon's corners are collinear, so they do not fix the eye's pose")
     f = points_feature(corners)
-    labels = tuple(f"{axis}{i}" for i in range(len(corners)) for axis in ("x", "y"))
+    labels = _CORNER_LABELS.get(len(corners))
+    if labels is None:
+        labels = _CORNER_LABELS[len(corners)] = tuple(f"{axis}{i}" for i in range(len(corners)) for axis in ("x", "y"))
     return Task(f.value - desired_corners.ravel(), f.interaction, labels)
+
+
+_CORNER_LABELS = {}
 
 
 def cylinder_to_lines(point, direction, radius, desired_lines):
@@ -146,15 +158,24 @@ def stack_tasks(tasks, weights=None):
     tasks = list(tasks)
     if not tasks:
         raise ServoError("no task to stack")
+    labels = tuple(label for t in tasks for label in t.labels)
+    if weights is not None:
+        try:
+            weights = [float(w) for w in weights]
+        except (TypeError, ValueError):
+            raise ServoError("task weights must be numbers") from None
+        if len(weights) != len(tasks) or not math.isfinite(sum(weights)):
+            raise ServoError(f"task weights must be {len(tasks)} finite numbers")
+        if min(weights) < 0.0:
+            raise ServoError("task weights must not be negative")
+        if max(weights) == min(weights) == 1.0:
+            weights = None
     if weights is None:
-        weights = np.ones(len(tasks))
-    weights = finite_array(weights, "task weights", (len(tasks),))
-    if np.any(weights < 0.0):
-        raise ServoError("task weights must not be negative")
+        return Task(np.concatenate([t.error for t in tasks]), np.concatenate([t.interaction for t in tasks]), labels)
     return Task(
         np.concatenate([w * t.error for t, w in zip(tasks, weights)]),
-        np.vstack([w * t.interaction for t, w in zip(tasks, weights)]),
-        tuple(label for t in tasks for label in t.labels),
+        np.concatenate([w * t.interaction for t, w in zip(tasks, weights)]),
+        labels,
     )
 
 

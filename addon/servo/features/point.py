@@ -32,26 +32,21 @@ def point_feature(point):
 
 
 def points_feature(points):
-    """Features of N points (N, 3) in the camera frame, stacked as (x1, y1, x2, y2, ...)."""
+    """Features of N points (N, 3) in the camera frame, stacked as (x1, y1, x2, y2, ...).
+
+    Each point's two rows of eq. 14 in plain arithmetic, one array made at the end (a polygon's
+    few corners, every frame of a bake).
+    """
     points = finite_array(points, "points", (None, 3))
     if len(points) == 0:
         raise ServoError("no points given")
-    depth = points[:, 2]
-    if np.any(depth <= MIN_DEPTH):
-        raise ServoError("a target point is behind the eye or on the eye itself (depth <= 0)")
-    inv_z = 1.0 / depth
-    x = points[:, 0] * inv_z
-    y = points[:, 1] * inv_z
-    n = len(points)
-    L = np.zeros((n, 2, 6))
-    L[:, 0, 0] = -inv_z
-    L[:, 0, 2] = x * inv_z
-    L[:, 0, 3] = x * y
-    L[:, 0, 4] = -(1.0 + x * x)
-    L[:, 0, 5] = y
-    L[:, 1, 1] = -inv_z
-    L[:, 1, 2] = y * inv_z
-    L[:, 1, 3] = 1.0 + y * y
-    L[:, 1, 4] = -x * y
-    L[:, 1, 5] = -x
-    return Feature(np.column_stack([x, y]).ravel(), L.reshape(2 * n, 6))
+    values, rows = [], []
+    for X, Y, Z in points.tolist():
+        if Z <= MIN_DEPTH:
+            raise ServoError("a target point is behind the eye or on the eye itself (depth <= 0)")
+        inv_z = 1.0 / Z
+        x, y = X * inv_z, Y * inv_z
+        values += (x, y)
+        rows += (-inv_z, 0.0, x * inv_z, x * y, -(1.0 + x * x), y,
+                 0.0, -inv_z, y * inv_z, 1.0 + y * y, -x * y, -x)
+    return Feature(np.array(values), np.array(rows).reshape(-1, 6))
