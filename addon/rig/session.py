@@ -135,6 +135,11 @@ class RigSession:
         self.model = None
         # Walking toward a sphere target: the two-phase strategy (servo/approach.py)
         self.translation_columns = np.array([i for i, d in enumerate(self.chain.dofs) if d.kind == "LOCATION"], dtype=int)
+        # the trust region on weak directions counts rotations only (``servo_step``'s reach_weights)
+        self.reach_weights = None
+        if self.translation_columns.size:
+            self.reach_weights = np.ones(len(self.chain.dofs))
+            self.reach_weights[self.translation_columns] = 0.0
         self.phase = "FOCUS"
         self.approach = None                  # the last step's Approach (phase, distance, goal)
         self._chosen = None                   # the targets a behaviour chose last step
@@ -263,7 +268,8 @@ class RigSession:
         own = q if motion_q is None else motion_q
         velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
         try:
-            result = servo_step(H, error, q, dt, self.limits, self.law, self.chain.weights, velocity, walk)
+            result = servo_step(H, error, q, dt, self.limits, self.law, self.chain.weights, velocity, walk,
+                                self.reach_weights)
         except ServoError as exc:
             raise RigError(str(exc)) from None
         new_state = state.copy()

@@ -144,11 +144,14 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
 
 
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,
-               secondary_velocity=None):
+               secondary_velocity=None, reach_weights=None):
     """Joint velocity q' for one step of length dt (see the module docstring).
 
     ``secondary_velocity`` z (n,): a joint velocity wanted by a secondary task; only its
     projection on the (weighted) null space of J1 is done, so the main task is unaffected.
+    ``reach_weights`` (n,): how much each joint's motion counts toward ``weak_reach`` (None: all 1).
+    The rig layer gives 0 to the root's translations: a weak direction that walks the eye (a sphere's
+    size seen from far) stays linear over metres and is bounded by the walk speed alone.
     """
     if limits is None:
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
@@ -161,7 +164,11 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         rate -= (1.0 - gain * dt) * feature_velocity
     split = split_task(Hs, settings.rank_tolerance, settings.conditioning)
     m = split.rank
-    primary, _ = split.solve(rate, settings.weak_reach / dt)   # (J1 D)^# d e1/dt, scaled coordinates
+    if reach_weights is not None:
+        reach_weights = np.asarray(reach_weights, dtype=float)
+        if reach_weights.shape != (n,) or not math.isfinite(float(reach_weights.sum())) or reach_weights.min() < 0.0:
+            raise ServoError(f"the reach weights must be {n} non-negative numbers")
+    primary, _ = split.solve(rate, settings.weak_reach / dt, reach_weights)   # (J1 D)^# d e1/dt, scaled coordinates
     if scale is not None:
         primary *= scale
 

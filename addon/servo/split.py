@@ -67,50 +67,62 @@ class TaskSplit:
             kernel = self._kernel = vectors[:, :n - self.rank]
         return kernel
 
-    def solve(self, rate, reach=math.inf):
-        """(J1 D)^# r in scaled coordinates, and the damping nu = mu^2 it took (0: the exact inverse).
+    def solve(self, rate, reach=math.inf, counted=None):
+        """(J1 D)^# r in scaled coordinates, and the damping nu it took (0: the exact inverse).
 
-        (H D)^T U diag(1 / (sigma^2 + nu_i)) U^T r, with nu_i = 0 for the strong directions and, for
-        the weak ones, the smallest nu >= 0 that keeps their part of the velocity within ``reach``.
+        (H D)^T U diag(1 / (sigma^2 + nu t_i^2)) U^T r, with t_i = 0 for the strong directions and,
+        for the weak ones, the smallest nu >= 0 that keeps their part of the velocity within
+        ``reach``. ``counted`` (n,): how much each joint's motion counts toward the reach (None: all
+        1; 0 for a root translation, whose image motion stays linear over metres): weak direction i
+        is then held within reach / |counted * v_i| (a trust region diagonal in the task's own
+        directions, Levenberg-Marquardt on the weak directions only).
         """
         basis, squares, weak = self._basis, self._squares, self.weak
         if self._left:
             coefficients = rate @ basis                     # U^T r
+            nu = 0.0
             if weak:
                 sigmas = self._sigmas
                 if sigmas is None:
                     sigmas = self._sigmas = np.sqrt(squares)
-                nu = _trust_damping(coefficients[:weak] * sigmas[:weak], squares[:weak], reach)
+                share = None
+                if counted is not None:                     # |counted * v_i|, v_i = (H D)^T u_i / sigma_i
+                    directions = (self.Hs.T @ basis[:, :weak]) / sigmas[:weak]
+                    share = np.sqrt(((counted[:, None] * directions) ** 2).sum(axis=0))
+                nu, damping = _trust_damping(coefficients[:weak] * sigmas[:weak], squares[:weak], reach, share)
                 if nu:
                     squares = squares.copy()
-                    squares[:weak] += nu
-            else:
-                nu = 0.0
+                    squares[:weak] += damping
             return self.Hs.T @ (basis @ (coefficients / squares)), nu
         projected = (self.Hs.T @ rate) @ basis              # V^T (H D)^T r = sigma U^T r
-        nu = _trust_damping(projected[:weak], squares[:weak], reach) if weak else 0.0
-        if nu:
-            squares = squares.copy()
-            squares[:weak] += nu
+        nu = 0.0
+        if weak:
+            share = None if counted is None else np.sqrt(((counted[:, None] * basis[:, :weak]) ** 2).sum(axis=0))
+            nu, damping = _trust_damping(projected[:weak], squares[:weak], reach, share)
+            if nu:
+                squares = squares.copy()
+                squares[:weak] += damping
         return basis @ (projected / squares), nu
 
 
-def _trust_damping(h, squares, reach):
-    """Smallest nu >= 0 with |h / (squares + nu)| <= reach (Newton on 1/|.|, Hebden's iteration)."""
+def _trust_damping(h, squares, reach, share=None):
+    """(nu, nu t^2): the smallest nu >= 0 with |t h / (squares + nu t^2)| <= reach, t = ``share``
+    (None: all 1), by Newton on 1/|.| (Hebden's iteration), and the damping it adds to each square."""
     h, squares = h.tolist(), squares.tolist()              # a few values: plain arithmetic
-    size = math.sqrt(sum((a / b) ** 2 for a, b in zip(h, squares)))
+    t2 = [1.0] * len(h) if share is None else [t * t for t in share.tolist()]
+    size = math.sqrt(sum(w * (a / b) ** 2 for a, b, w in zip(h, squares, t2)))
     if size <= reach:
-        return 0.0
+        return 0.0, 0.0
     nu = 0.0
     for _ in range(30):
-        inverse = [1.0 / (b + nu) for b in squares]
-        part = [a * i for a, i in zip(h, inverse)]
-        size = math.sqrt(sum(p * p for p in part))
+        inverse = [w / (b + nu * w) for b, w in zip(squares, t2)]          # t^2 / (s + nu t^2)
+        part2 = [a * a * i / (b + nu * w) for a, i, b, w in zip(h, inverse, squares, t2)]   # (t y)^2
+        size = math.sqrt(sum(part2))
         if size <= reach * (1.0 + 1e-6):
             break
-        slope = sum(p * p * i for p, i in zip(part, inverse)) / size       # -d|part|/dnu
-        nu += (size - reach) / slope * (size / reach)      # Newton on 1/|part(nu)|: converges from below
-    return nu
+        slope = sum(p * i for p, i in zip(part2, inverse)) / size          # -d|t y|/dnu
+        nu += (size - reach) / slope * (size / reach)      # Newton on 1/|t y(nu)|: converges from below
+    return nu, np.array([nu * w for w in t2])
 
 
 def split_task(Hs, rank_tolerance=1e-6, conditioning=1e-1):

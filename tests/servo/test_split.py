@@ -51,6 +51,35 @@ def test_a_weak_direction_is_exact_while_its_step_is_small_and_bounded_beyond():
     np.testing.assert_allclose(Vt[0] @ velocity, 0.3 / sigma[0], rtol=1e-9)  # the strong one exact
 
 
+@pytest.mark.parametrize("rows", [3, 8])                   # fewer rows than joints (the l x l Gram), and more
+def test_the_reach_counts_only_the_joints_it_weighs(rows):
+    """A weak direction made by a joint of reach weight 0 (a root translation) is exact; one shared
+    with counted joints is held so that its counted part stays within the reach."""
+    rng = np.random.default_rng(4)
+    n = 6
+    H = rng.normal(size=(rows, n))
+    H[-1, :5] = H[:-1, 5] = 0.0                              # the last row: joint 5 alone makes it, and barely
+    H[-1, 5] = 1e-3
+    split = split_task(H, conditioning=0.1)
+    assert split.weak == 1
+    U, sigma, Vt = np.linalg.svd(H, full_matrices=False)
+    weak = Vt[split.rank - 1]                                # the weak direction: (nearly) joint 5 alone
+    assert abs(weak[5]) > 0.99
+    rate = 1e-2 * U[:, split.rank - 1] + 0.1 * U[:, 0]
+    exact = np.linalg.pinv(H) @ rate
+    counted = np.ones(n)
+    counted[5] = 0.0
+    velocity, nu = split.solve(rate, reach=0.5, counted=counted)
+    assert nu == 0.0                                         # only joint 5 asks for the long step: not counted
+    np.testing.assert_allclose(velocity, exact, rtol=1e-7, atol=1e-9 * np.abs(exact).max())
+    velocity, nu = split.solve(rate, reach=0.5)              # all counted: held at the reach
+    assert nu > 0.0 and abs(weak @ velocity) == pytest.approx(0.5, rel=1e-5)
+    counted[5] = 0.5                                         # half counted: the direction may go twice as far
+    velocity, nu = split.solve(rate, reach=0.5, counted=counted)
+    share = np.linalg.norm(counted * weak)
+    assert nu > 0.0 and abs(weak @ velocity) * share == pytest.approx(0.5, rel=1e-5)
+
+
 def test_the_trust_region_varies_continuously_with_the_error():
     rng = np.random.default_rng(3)
     H = _matrix(rng, [2.0, 1.0, 3e-3], 5)
