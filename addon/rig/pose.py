@@ -233,7 +233,7 @@ class ChainState:
             for index, values in entries:
                 buffer[index] = values
             pose.foreach_set(attribute, buffer.ravel())
-        self.chain.armature.update_tag()      # foreach_set does not tag the armature itself
+        self.chain.armature.update_tag(refresh={"OBJECT"})      # foreach_set does not tag the armature itself
 
 
 def _pose_indices(chain):

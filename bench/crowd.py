@@ -1,0 +1,165 @@
+"""Benchmark of a crowd served live (not a test): 100 small rigs looking at one ball, per played frame.
+
+    crowd rigs=100 frames=120 ours_ms_per_frame=... native_ms_per_frame=... ratio=...
+
+* ours: ``RIGS`` copies of the sample humanoid (``sample_scenes/humanoid.py``, chain abdomen -> eye,
+  9 DoF over 6 bones), in a grid 1.5 m apart, each with its own eye camera (``eye_servo.setup``), a
+  POINT target on the one ball (keyed as the sample's) and ``live`` on (record off); the mean time of
+  ``scene.frame_set(f)`` for f = 1..FRAMES in sequence, so that every frame change runs the add-on's
+  frame_change_post handler over every live rig: Blender's own evaluation included.
+* native: the same crowd where each rig's chain has Damped Track constraints toward the ball instead
+  (``bench/bake.py``'s ``NATIVE_TRACK``), no servo.
+* ``# floor``: the same crowd where a frame_change_post handler only writes each rig's pose (one
+  ``foreach_set`` a rig, the servo's write, no servo): what the pose writes alone cost.
+
+Fresh scene per side, best of ``RUNS``, the sides taking turns. Goal (the issue): ratio <= 8.
+
+    .venv/bin/python bench/crowd.py [--rigs=N]
+"""
+
+import importlib.util
+import os
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+import bpy  # noqa: E402
+
+RIGS = 100
+FRAMES = (1, 120)
+RUNS = 2
+SPACING = 1.5
+
+
+def _load_bake_bench():
+    spec = importlib.util.spec_from_file_location("eye_servo_bench_bake", os.path.join(HERE, "bake.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+bench = _load_bake_bench()
+
+
+def build_crowd(side, rigs):
+    """A fresh scene: ``rigs`` sample humanoids in a grid facing -Y, one ball ahead of them, moving;
+    ``side``: "servo" (each live on the ball), "native" (Damped Track) or "bare" (neither)."""
+    servo = side == "servo"
+    from mathutils import Vector
+    from sample_scenes.addon_loader import load_addon
+    from sample_scenes.humanoid import BALL_END, BALL_START, add_ball, add_eye_camera, animate_ball, build_humanoid
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    load_addon()
+    scene = bpy.context.scene
+    scene.render.fps = 30
+    side = max(1, int(round(rigs ** 0.5)))
+    armatures = []
+    for index in range(rigs):
+        row, column = divmod(index, side)
+        armature = build_humanoid(scene, name=f"Humanoid.{index:03d}", chain="9DOF",
+                                  location=(SPACING * (column - side / 2), SPACING * row, 0.0))
+        armatures.append(armature)
+    centre = Vector((0.0, -3.0, 0.0))
+    ball = add_ball(scene, "Ball", centre + Vector(BALL_START), 0.1)
+    animate_ball(ball, [(1, centre + Vector(BALL_START)), (40, centre + Vector(BALL_START)),
+                        (FRAMES[1], centre + Vector(BALL_END))])
+    scene.frame_start, scene.frame_end = FRAMES
+    view_layer = bpy.context.view_layer
+    for armature in armatures:
+        camera = add_eye_camera(armature, name=f"Eye.{armature.name}")
+        if side == "native":
+            bench.add_damped_tracks(armature, ball, bench.SAMPLE)
+        if not servo:
+            continue
+        for obj in scene.objects:
+            obj.select_set(False)
+        view_layer.objects.active = armature
+        armature.eye_servo.camera = camera
+        if bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="abdomen") != {"FINISHED"}:
+            raise SystemExit(f"eye_servo.setup failed on {armature.name}")
+        ball.select_set(True)
+        if bpy.ops.eye_servo.target_add(kind="POINT") != {"FINISHED"}:
+            raise SystemExit(f"eye_servo.target_add failed on {armature.name}")
+        ball.select_set(False)
+        armature.eye_servo.feedforward = True
+        armature.eye_servo.record = False
+    scene.frame_set(FRAMES[0])
+    if servo:
+        for armature in armatures:
+            armature.eye_servo.live = True
+        scene.frame_set(FRAMES[0])                 # every rig reads its starting pose
+    return scene, armatures
+
+
+def play(scene):
+    frames = range(FRAMES[0] + 1, FRAMES[1] + 1)
+    started = time.perf_counter()
+    for frame in frames:
+        scene.frame_set(frame)
+    return (time.perf_counter() - started) / len(frames)
+
+
+def time_side(servo, rigs):
+    with bench.captured_stdout():
+        scene, armatures = build_crowd("servo" if servo else "native", rigs)
+        per_frame = play(scene)
+    status = [a.eye_servo.status for a in armatures if servo and a.eye_servo.status]
+    errors = [a.eye_servo.error_norm for a in armatures] if servo else []
+    return per_frame, status, errors
+
+
+def time_floor(rigs):
+    """A handler that only writes every rig's pose (as the servo's handler writes it), no servo."""
+    import numpy as np
+    with bench.captured_stdout():
+        scene, armatures = build_crowd("bare", rigs)
+        values = {a.name: np.zeros(4 * len(a.pose.bones)) for a in armatures}
+
+        def write(scene_, depsgraph=None):
+            for armature in armatures:
+                quaternions = values[armature.name]
+                quaternions[0::4] = 1.0
+                quaternions[1::4] = 1e-3 * (scene_.frame_current % 7)
+                armature.pose.bones.foreach_set("rotation_quaternion", quaternions)
+        bpy.app.handlers.frame_change_post.append(write)
+        try:
+            per_frame = play(scene)
+        finally:
+            bpy.app.handlers.frame_change_post.remove(write)
+    return per_frame
+
+
+def main():
+    rigs = RIGS
+    for argument in sys.argv[1:]:
+        if argument.startswith("--rigs="):
+            rigs = int(argument.split("=", 1)[1])
+    ours = native = floor = float("inf")
+    status, errors = [], []
+    for _ in range(RUNS):
+        seconds, status, errors = time_side(True, rigs)
+        ours = min(ours, seconds)
+        native = min(native, time_side(False, rigs)[0])
+    floor = min(time_floor(rigs) for _ in range(RUNS))
+    frames = FRAMES[1] - FRAMES[0]
+    print(f"crowd rigs={rigs} frames={frames} ours_ms_per_frame={1000 * ours:.2f} "
+          f"native_ms_per_frame={1000 * native:.2f} ratio={ours / native:.2f}")
+    print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+    print(f"# ours: {1000 * ours / rigs:.3f} ms a rig a frame; rigs reporting an error: {len(status)}"
+          + (f" ({status[0]})" if status else ""))
+    if errors:
+        print(f"# ours: image error at the last frame: median {sorted(errors)[len(errors) // 2]:.2e}, "
+              f"largest {max(errors):.2e}")
+    print(f"# native: Damped Track on each rig ({bench.SAMPLE.track_text()})")
+    print(f"# floor: a handler writing every rig's pose only: {1000 * floor:.2f} ms a frame "
+          f"({floor / native:.2f} x native)")
+    print("# goal: ratio <= 8")
+
+
+if __name__ == "__main__":
+    bench.run(main)
