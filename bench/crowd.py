@@ -10,7 +10,8 @@
 * native: the same crowd where each rig's chain has Damped Track constraints toward the ball instead
   (``bench/bake.py``'s ``NATIVE_TRACK``), no servo.
 * ``# floor``: the same crowd where a frame_change_post handler only writes each rig's pose (one
-  ``foreach_set`` a rig, the servo's write, no servo): what the pose writes alone cost.
+  ``foreach_set`` and the transform tag a rig, as the servo's write, no servo): what the pose writes
+  and their evaluation alone cost.
 
 Fresh scene per side, best of ``RUNS``, the sides taking turns. Goal (the issue): ratio <= 8.
 
@@ -125,6 +126,7 @@ def time_floor(rigs):
                 quaternions[0::4] = 1.0
                 quaternions[1::4] = 1e-3 * (scene_.frame_current % 7)
                 armature.pose.bones.foreach_set("rotation_quaternion", quaternions)
+                armature.update_tag(refresh={"OBJECT"})         # as ``ChainState.write``: the pose re-evaluates
         bpy.app.handlers.frame_change_post.append(write)
         try:
             per_frame = play(scene)

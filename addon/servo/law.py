@@ -41,7 +41,7 @@ import numpy as np
 
 from .errors import ServoError
 from .limits import JointLimits, gradient_velocity, redundancy_velocity
-from .saturation import bounded_least_squares, scale_into_box, step_is_within_limits, velocity_bounds
+from .saturation import BOUND_MARGIN, bounded_least_squares, scale_into_box, step_is_within_limits, velocity_bounds
 from .split import split_task
 
 METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
@@ -127,20 +127,34 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
         raise ServoError("the error or q contains NaN or infinite values")
     if not (math.isfinite(dt) and dt > 0.0):
         raise ServoError(f"the time step must be a positive number, got {dt}")
-    scale = None
-    if weights is not None:
-        weights = np.asarray(weights, dtype=float)
-        total = float(weights.sum()) if weights.shape == (n,) else math.nan
-        if not math.isfinite(total) or float(weights.min()) < 0.0:
-            raise ServoError(f"joint weights must be {n} non-negative numbers")
-        if total == 0.0:
-            raise ServoError("every joint has weight 0, so nothing can move")
-        scale = np.sqrt(weights)
+    scale = None if weights is None else _weight_scale(weights, n)
     if feature_velocity is not None:
         feature_velocity = np.asarray(feature_velocity, dtype=float)
-        if feature_velocity.shape != (l,) or not math.isfinite(float(feature_velocity.sum())):
+        if feature_velocity.shape != (l,) or not math.isfinite(_add(feature_velocity)):
             raise ServoError(f"the feature velocity must be {l} finite numbers")
     return H, error, q, scale, feature_velocity
+
+
+_last_weights = [None, None]      # (the weights' bytes, D = sqrt(w)): a rig passes the same weights every frame
+
+
+def _weight_scale(weights, n):
+    """D = sqrt(w) of checked joint weights (the last one kept: they rarely change between steps)."""
+    weights = np.asarray(weights, dtype=float)
+    if weights.shape != (n,):
+        raise ServoError(f"joint weights must be {n} non-negative numbers")
+    key = weights.tobytes()
+    if key == _last_weights[0]:
+        return _last_weights[1]
+    total = float(_add(weights))
+    if not math.isfinite(total) or float(weights.min()) < 0.0:
+        raise ServoError(f"joint weights must be {n} non-negative numbers")
+    if total == 0.0:
+        raise ServoError("every joint has weight 0, so nothing can move")
+    scale = np.sqrt(weights)
+    scale.flags.writeable = False                          # shared between steps
+    _last_weights[0], _last_weights[1] = key, scale
+    return scale
 
 
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,
@@ -184,6 +198,10 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
             if scale is not None:
                 wanted *= scale
 
+    candidate = primary if wanted is None else primary + wanted
+    if _accepted(candidate, q, dt, limits, settings):       # nothing braked, nothing past a limit: done
+        return StepResult(candidate, 1.0, m, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), False, split.weak)
+
     secondary = None
     critical = None
     if settings.method == "REDUNDANCY":
@@ -209,6 +227,34 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
                                                     velocity, s, saturated)
     return StepResult(velocity, s, m, critical, saturated, bent, split.weak)
+
+
+def _accepted(velocity, q, dt, limits, settings):
+    """True when ``velocity`` is already the step: no axis critical at q + q' dt (REDUNDANCY, eq. 12) or
+    past its activation threshold (GRADIENT, eq. 8: the gradient of h_s is zero), and q + q' dt inside
+    the limits with q' within its speed limits (the final guarantee would keep it as it is).
+
+    The test the avoidance and the final guarantee begin with, on every joint at once, in plain
+    arithmetic (a dozen numpy calls cost more than this loop on a chain's few joints).
+    """
+    method = settings.method
+    redundancy, gradient = method == "REDUNDANCY", method == "GRADIENT"
+    for v, x, (low, high, inner_low, inner_high, top) in zip(velocity.tolist(), q.tolist(),
+                                                            limits.check_rows(settings.rho, BOUND_MARGIN)):
+        step = v * dt
+        if redundancy:                      # critical at q + q' dt: past the threshold, moving toward the limit
+            room = high - x
+            if step > (room if room > 0.0 else 0.0):
+                return False
+            room = low - x
+            if step < (room if room < 0.0 else 0.0):
+                return False
+        elif gradient and (x > high or x < low):
+            return False
+        predicted = x + step
+        if not (inner_low <= predicted <= inner_high) or v > top or -v > top:
+            return False                    # (also False for NaN)
+    return True
 
 
 #: Below this task scale the limits have all but stopped the task along its direction: a step that

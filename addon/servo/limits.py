@@ -64,6 +64,17 @@ class JointLimits:
     def size(self):
         return self.lower.size
 
+    def check_rows(self, rho, relative_margin):
+        """Per joint, (activation lower, activation upper, inner lower, inner upper, max speed) as Python
+        floats, cached: the law's acceptance test of a step reads them every frame (``law._accepted``)."""
+        key = ("rows", rho, relative_margin)
+        cache = self._cache
+        found = cache.get(key)
+        if found is None:
+            columns = (*self.thresholds(rho), *self.inner_bounds(relative_margin), self.max_velocity)
+            found = cache[key] = list(zip(*(a.tolist() for a in columns)))
+        return found
+
     def inner_bounds(self, relative_margin):
         """The limits moved inward by relative_margin * (1 + |limit|) (never past each other)."""
         key = ("inner", relative_margin)
