@@ -152,8 +152,12 @@ def check_constraints(armature, names):
                     "Eye Servo cannot drive a bone that another constraint moves; disable it or choose another chain")
 
 
-#: Relative tolerance of ``check_even_scale`` (column lengths and their cosines).
+#: Relative tolerance of ``check_even_scale`` (column lengths and their cosines) of a frame no bone scales.
 EVEN_SCALE_TOLERANCE = 1e-3
+#: What each bone above a frame may add to its unevenness: the float32 noise a pose scale carries (a native
+#: visual-keyed bake leaves 0.99996, 4e-5, on each bone; 2.5 times that). Over the 55 bones of a tail the
+#: frames compound it past the fixed tolerance; a scale set on purpose (1.03 on one bone) is still refused.
+SCALE_NOISE_PER_BONE = 1e-4
 
 
 def _columns(matrix):
@@ -166,17 +170,18 @@ def _columns(matrix):
                         abs(z.dot(x)) / (lengths[2] * lengths[0]))
 
 
-def _uneven(matrix):
+def _uneven(matrix, tolerance=EVEN_SCALE_TOLERANCE):
     """The column lengths of a mathutils 3x3 matrix when they differ or the columns are not
-    orthogonal, else None."""
+    orthogonal by more than ``tolerance`` (relative), else None."""
     lengths, cosine = _columns(matrix)
-    if max(lengths) - min(lengths) > EVEN_SCALE_TOLERANCE * max(lengths) or cosine > EVEN_SCALE_TOLERANCE:
+    if max(lengths) - min(lengths) > tolerance * max(lengths) or cosine > tolerance:
         return lengths
     return None
 
 
 def _scales(values):
-    return f"x {values[0]:.3g}, y {values[1]:.3g}, z {values[2]:.3g}"
+    digits = 3 if max(values) - min(values) > 1e-2 * max(abs(v) for v in values) else 6    # 1.00012, not 1
+    return ", ".join(f"{axis} {value:.{digits}g}" for axis, value in zip("xyz", values))
 
 
 def check_even_scale(chain, armature, camera):
@@ -205,13 +210,15 @@ def check_even_scale(chain, armature, camera):
             continue
         # the frame the bone turns in: its pose matrix without its own rotation and scale
         frame = world @ pose_bone.matrix.to_3x3() @ Matrix.Diagonal([1.0 / v for v in own])
-        scale = _uneven(frame)
+        # each bone above may add its scale's float32 noise (``SCALE_NOISE_PER_BONE``)
+        scale = _uneven(frame, EVEN_SCALE_TOLERANCE + SCALE_NOISE_PER_BONE * len(pose_bone.parent_recursive))
         if scale is not None:
             above = f"bone '{pose_bone.parent.name}' and the bones above it" if pose_bone.parent else "the armature"
             raise RigError(f"bone '{name}' turns in a frame scaled unevenly ({_scales(scale)} in the world) by the "
                            f"scale of {above}, so its joints would not turn the eye rigidly: give them the same scale "
                            "on every axis")
-    if _columns(camera.matrix_world.to_3x3())[1] > EVEN_SCALE_TOLERANCE:
+    depth = len(pose[chain.bones[-1]].parent_recursive) + 1
+    if _columns(camera.matrix_world.to_3x3())[1] > EVEN_SCALE_TOLERANCE + SCALE_NOISE_PER_BONE * depth:
         raise RigError(f"the eye camera '{camera.name}' is sheared (its axes are not square to each other, by an "
                        "unevenly scaled parent): give the eye bone and the camera the same scale on every axis")
 

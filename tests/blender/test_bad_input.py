@@ -128,3 +128,43 @@ def test_a_bone_that_does_not_inherit_an_uneven_scale_is_fine(empty_scene):
     bpy.context.view_layer.update()
     assert bpy.ops.eye_servo.step() == {"FINISHED"}
     assert armature.eye_servo.status == ""
+
+
+def _long_chain(scene, count=55):
+    """An armature of ``count`` bones standing one on the other (a tail, a tentacle), the eye at the top."""
+    data = bpy.data.armatures.new("Long")
+    armature = bpy.data.objects.new("Long", data)
+    scene.collection.objects.link(armature)
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.object.mode_set(mode="EDIT")
+    parent = None
+    for index in range(count):
+        bone = data.edit_bones.new(f"b{index:02d}")
+        bone.head, bone.tail = (0.0, 0.0, 0.03 * index), (0.0, 0.0, 0.03 * (index + 1))
+        bone.parent = parent
+        bone.use_connect = parent is not None
+        parent = bone
+    bpy.ops.object.mode_set(mode="OBJECT")
+    ball = add_ball(scene, (0.3, -1.5, 0.03 * count + 0.2))
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = armature
+    armature.select_set(True)
+    assert bpy.ops.eye_servo.setup(eye_bone=f"b{count - 1:02d}", root_bone="b00") == {"FINISHED"}
+    ball.select_set(True)
+    assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+    return armature
+
+
+def test_float_noise_in_the_scales_of_a_long_chain_is_not_an_uneven_scale(empty_scene):
+    # a native bake (visual keying) leaves float32 noise in the pose scales, e.g. 0.99996: over 55 bones the
+    # frames compound it past a fixed per-frame tolerance; a real uneven scale is still refused
+    armature = _long_chain(empty_scene)
+    for index, bone in enumerate(armature.pose.bones):
+        bone.scale = (1.0, 0.99996, 1.00004) if index % 2 else (1.00004, 1.0, 0.99996)
+    bpy.context.view_layer.update()
+    assert bpy.ops.eye_servo.step() == {"FINISHED"}
+    assert armature.eye_servo.status == ""
+    armature.pose.bones["b30"].scale = (1.0, 1.03, 1.0)
+    bpy.context.view_layer.update()
+    refused(bpy.ops.eye_servo.step, "bone 'b31' turns in a frame scaled unevenly .* by the scale of bone 'b30'", armature)
