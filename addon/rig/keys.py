@@ -30,6 +30,11 @@ import bpy
 
 from .errors import RigError
 
+try:                    # 5.0+; imported with the add-on (Blender writes no bytecode: a first bake would compile it)
+    from bpy_extras.anim_utils import action_ensure_channelbag_for_slot
+except ImportError:
+    action_ensure_channelbag_for_slot = None
+
 #: Keys closer than this (in frames) to the ends of a range count as inside it.
 FRAME_TOLERANCE = 1e-3
 
@@ -198,10 +203,6 @@ def _channelbag(action, slot, create):
                 return bag
     if not create:
         return None
-    try:
-        from bpy_extras.anim_utils import action_ensure_channelbag_for_slot  # 5.0+
-    except ImportError:
-        action_ensure_channelbag_for_slot = None
     if action_ensure_channelbag_for_slot is not None:
         return action_ensure_channelbag_for_slot(action, slot)
     layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
