@@ -65,6 +65,7 @@ class Bake:
         self.original_frame = scene.frame_current
         self.blocker = "asked for the exact path" if exact else self.session.model_blocker()
         self.trajectory = None            # the targets' world matrices over the range (no frame changes)
+        self.placed = None                # with it, the targets placed at each frame (``TargetReader.along``)
         self._set_frame = None            # the frame the last guard's frame changes came back to
         self.frame_reason = None          # why the bake changes frame every frame, if it does
         if self.use_model:
@@ -124,6 +125,7 @@ class Bake:
         if self.frame_reason is None:
             self.trajectory = trajectory
             self.session.static_root = True
+            self.placed = self.session.reader.along(trajectory.worlds)     # the targets at every frame, read once
 
     def _disagreement(self, trajectory):
         """Blender's own evaluation at the range's middle and last frames against the trajectory, the
@@ -215,10 +217,7 @@ class Bake:
             self.scene.frame_set(frame)        # (not again when the last guard has just come back to it)
         self._set_frame = None
         depsgraph = self.depsgraph_of() if changes_frame else None
-        world_of = None
-        if self.trajectory is not None:
-            trajectory = self.trajectory
-            world_of = lambda obj: trajectory.world(obj, frame)      # noqa: E731
+        placed = self.placed[self.position] if self.trajectory is not None else None
         base = self.session.read_state() if self.layer else None      # the base motion's pose here
         if self.state is None:                                         # the first frame only measures
             state = base.copy() if self.layer else self.session.read_state()
@@ -237,7 +236,7 @@ class Bake:
                 state.write()
                 depsgraph.update()
             outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=motion_q,
-                                        select=self.perception, rest_q=rest_q, world_of=world_of)
+                                        select=self.perception, rest_q=rest_q, primitives=placed)
             state = outcome.state
             if self.layer:
                 self.offsets = state.q - base.q

@@ -149,6 +149,22 @@ class TargetReader:
         return primitives
 
 
+    def along(self, worlds_of):
+        """``at`` for every frame of a range at once: ``worlds_of(obj)`` gives an object's world matrices
+        over the range (frames, 4, 4; ``Trajectory.worlds``); a list of the frames' primitives, the same
+        as ``at`` gives frame by frame (a bake whose targets move by their own F-Curves reads them once)."""
+        columns = []
+        for obj, local, template in self.entries:
+            worlds = np.asarray(worlds_of(obj), dtype=float)
+            rotation, origin = worlds[:, :3, :3], worlds[:, :3, 3]
+            points = origin[:, None, :] if local is None else local @ rotation.transpose(0, 2, 1) + origin[:, None, :]
+            radii = np.full(len(worlds), template.radius)
+            if local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
+                radii = template.radius * np.linalg.norm(rotation, axis=1).max(axis=1)
+            columns.append([template._replace(points=p, radius=float(r)) for p, r in zip(points, radii)])
+        return [list(frame) for frame in zip(*columns)]
+
+
 def evaluated_world(depsgraph):
     """``world_of`` for ``TargetReader.at``: the objects' evaluated world matrices."""
     return lambda obj: np.array(obj.evaluated_get(depsgraph).matrix_world)
@@ -159,10 +175,12 @@ def read_targets(settings, intrinsics, depsgraph, spheres):
     return TargetReader(settings, intrinsics, spheres).at(evaluated_world(depsgraph))
 
 
-def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, with_readings=True):
+def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, with_readings=True,
+                     with_interaction=True):
     """The stacked task of ``primitives`` seen by a camera at (R_wc, origin) (numpy only).
 
-    ``with_readings`` False skips the per-target view fractions (only drawing needs them).
+    ``with_readings`` False skips the per-target view fractions (only drawing needs them);
+    ``with_interaction`` False gives the error only (``task.interaction`` None: a measure).
     """
     tasks, readings, rows = [], [], []
     row = 0
@@ -170,13 +188,13 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
         seen = (p.points - camera_origin) @ camera_rotation
         try:
             if p.kind == "POINT":
-                task = point_to_point(seen[0], p.desired[0])
+                task = point_to_point(seen[0], p.desired[0], with_interaction)
             elif p.kind == "SPHERE":
-                task = sphere_to_circle(seen[0], p.radius, p.desired[0], p.desired_size, "RADIUS")
+                task = sphere_to_circle(seen[0], p.radius, p.desired[0], p.desired_size, "RADIUS", with_interaction)
             elif p.kind == "SPHERE_CENTRE":
-                task = sphere_to_point(seen[0], p.radius, p.desired[0])
+                task = sphere_to_point(seen[0], p.radius, p.desired[0], with_interaction)
             else:
-                task = polygon_to_polygon(seen, p.desired)
+                task = polygon_to_polygon(seen, p.desired, with_interaction)
         except ServoError as exc:
             raise RigError(f"{p.label}: {exc}") from None
         size = task.error.size

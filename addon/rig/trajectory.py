@@ -205,6 +205,10 @@ class Trajectory:
         """The 4x4 world matrix of ``obj`` at ``frame`` (one of the range's)."""
         return self._worlds[obj.name_full][self._index[frame]]
 
+    def worlds(self, obj):
+        """(frames, 4, 4) world matrices of ``obj`` over the range."""
+        return self._worlds[obj.name_full]
+
     def origins(self, obj):
         """(frames, 3) world positions of ``obj``'s origin over the range."""
         return self._worlds[obj.name_full][:, :3, 3]

@@ -15,8 +15,8 @@ import numpy as np
 
 from .errors import ServoError, finite_array
 from .features import (
-    circle_feature, cylinder_feature, line_feature, point_feature, points_feature,
-    sphere_feature, wrap_angle,
+    Feature, circle_feature, cylinder_feature, line_feature, point_feature, points_feature, points_value,
+    sphere_feature, sphere_value, wrap_angle,
 )
 
 
@@ -28,9 +28,15 @@ class Task(NamedTuple):
     labels: tuple
 
 
-def point_to_point(point, desired):
-    """See the 3D ``point`` at the image point ``desired`` (x*, y*)."""
+def point_to_point(point, desired, with_interaction=True):
+    """See the 3D ``point`` at the image point ``desired`` (x*, y*).
+
+    ``with_interaction`` False (here and in the other tasks a bake measures with): the error only,
+    ``interaction`` None (what a bake keys after each step).
+    """
     desired = finite_array(desired, "desired image point", (2,))
+    if not with_interaction:
+        return Task(points_value(point) - desired, None, ("x", "y"))
     f = point_feature(point)
     return Task(f.value - desired, f.interaction, ("x", "y"))
 
@@ -58,7 +64,7 @@ def line_to_line(point, direction, desired_line):
 SPHERE_SIZES = ("AREA", "RADIUS")
 
 
-def sphere_to_circle(centre, radius, desired_centre, desired_radius, size="AREA"):
+def sphere_to_circle(centre, radius, desired_centre, desired_radius, size="AREA", with_interaction=True):
     """See a sphere centred on ``desired_centre`` with apparent radius ``desired_radius``.
 
     ``size`` ``AREA`` regulates the outline's area (pi r*^2, as eq. 15); ``RADIUS`` its
@@ -72,13 +78,12 @@ def sphere_to_circle(centre, radius, desired_centre, desired_radius, size="AREA"
     if not (desired_radius > 0.0 and math.isfinite(desired_radius)):
         raise ServoError(f"the desired apparent radius must be a positive number, got {desired_radius}")
     if size == "AREA":
-        f = sphere_feature(centre, radius, "CENTROID_AREA")
-        desired_size, label = math.pi * desired_radius ** 2, "area"
+        form, desired_size, label = "CENTROID_AREA", math.pi * desired_radius ** 2, "area"
     elif size == "RADIUS":
-        f = sphere_feature(centre, radius, "CENTROID_RADIUS")
-        desired_size, label = desired_radius, "radius"
+        form, desired_size, label = "CENTROID_RADIUS", desired_radius, "radius"
     else:
         raise ServoError(f"sphere size must be one of {SPHERE_SIZES}, got {size!r}")
+    f = sphere_feature(centre, radius, form) if with_interaction else Feature(sphere_value(centre, radius, form), None)
     value = f.value
     value[0] -= desired_x                                   # the feature's own array: e = s - s*
     value[1] -= desired_y
@@ -86,9 +91,11 @@ def sphere_to_circle(centre, radius, desired_centre, desired_radius, size="AREA"
     return Task(value, f.interaction, ("x", "y", label))
 
 
-def sphere_to_point(centre, radius, desired_centre):
+def sphere_to_point(centre, radius, desired_centre, with_interaction=True):
     """See a sphere's outline centred on ``desired_centre`` (the size left free)."""
     desired_centre = finite_array(desired_centre, "desired centre", (2,))
+    if not with_interaction:
+        return Task(sphere_value(centre, radius, "CENTROID_AREA")[:2] - desired_centre, None, ("x", "y"))
     f = sphere_feature(centre, radius, "CENTROID_AREA")
     return Task(f.value[:2] - desired_centre, f.interaction[:2], ("x", "y"))
 
@@ -100,7 +107,7 @@ def circle_to_ellipse(centre, normal, radius, desired_moments):
     return Task(f.value - desired_moments, f.interaction, ("x", "y", "n20", "n11", "n02"))
 
 
-def polygon_to_polygon(corners, desired_corners):
+def polygon_to_polygon(corners, desired_corners, with_interaction=True):
     """See the polygon ``corners`` (N, 3) with its corners at ``desired_corners`` (N, 2).
 
     Stacked point features (eq. 13): for a painting's four corners, 8 rows of rank 6.
@@ -109,16 +116,23 @@ def polygon_to_polygon(corners, desired_corners):
     desired_corners = finite_array(desired_corners, "desired corners", (len(corners), 2))
     if len(corners) < 3:
         raise ServoError(f"a polygon needs at least 3 corners, got {len(corners)}")
+    labels = _CORNER_LABELS.get(len(corners))
+    if not with_interaction:                # (a measure: collinear corners still have an error)
+        return Task(points_value(corners) - desired_corners.ravel(), None, labels or _corner_labels(len(corners)))
     if _collinear(corners) or _collinear(desired_corners):
         raise ServoError("the polygon's corners are collinear, so they do not fix the eye's pose")
     f = points_feature(corners)
-    labels = _CORNER_LABELS.get(len(corners))
     if labels is None:
-        labels = _CORNER_LABELS[len(corners)] = tuple(f"{axis}{i}" for i in range(len(corners)) for axis in ("x", "y"))
+        labels = _corner_labels(len(corners))
     return Task(f.value - desired_corners.ravel(), f.interaction, labels)
 
 
 _CORNER_LABELS = {}
+
+
+def _corner_labels(count):
+    labels = _CORNER_LABELS[count] = tuple(f"{axis}{i}" for i in range(count) for axis in ("x", "y"))
+    return labels
 
 
 def cylinder_to_lines(point, direction, radius, desired_lines):
@@ -170,11 +184,13 @@ def stack_tasks(tasks, weights=None):
             raise ServoError("task weights must not be negative")
         if max(weights) == min(weights) == 1.0:
             weights = None
+    measured = any(t.interaction is None for t in tasks)      # errors only (``with_interaction`` False)
     if weights is None:
-        return Task(np.concatenate([t.error for t in tasks]), np.concatenate([t.interaction for t in tasks]), labels)
+        return Task(np.concatenate([t.error for t in tasks]),
+                    None if measured else np.concatenate([t.interaction for t in tasks]), labels)
     return Task(
         np.concatenate([w * t.error for t, w in zip(tasks, weights)]),
-        np.concatenate([w * t.interaction for t, w in zip(tasks, weights)]),
+        None if measured else np.concatenate([w * t.interaction for t, w in zip(tasks, weights)]),
         labels,
     )
 

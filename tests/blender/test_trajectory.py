@@ -71,6 +71,33 @@ def test_the_trajectory_is_the_depsgraph_s_motion(empty_scene):
     assert worst < 2e-5, worst          # Blender evaluates in single precision
 
 
+def test_the_targets_placed_over_the_range_are_those_placed_frame_by_frame(empty_scene):
+    # TargetReader.along (a bake reads its targets once) against TargetReader.at at every frame
+    from addon.rig.session import RigSession
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    objects = moving_objects(scene)
+    settings = armature.eye_servo
+    settings.targets.clear()
+    for obj, kind in zip(objects, ("SPHERE", "POINT", "POLYGON", "SPHERE_CENTRE")):   # a polygon: the mesh's first 4
+        target = settings.targets.add()
+        target.kind, target.object = kind, obj
+    settings.targets[-1].radius = 0.2                       # a given radius (the first: the mesh's sphere)
+    scene.frame_set(1)
+    reader = RigSession(armature, scene).freeze_targets()
+    trajectory, reason = Trajectory.build(reader.objects, FRAMES, bpy.context.evaluated_depsgraph_get())
+    assert reason is None
+    placed = reader.along(trajectory.worlds)
+    assert len(placed) == len(FRAMES)
+    for index, frame in enumerate(FRAMES):
+        expected = reader.at(lambda obj: trajectory.world(obj, frame))
+        assert [p.kind for p in placed[index]] == ["SPHERE", "POINT", "POLYGON", "SPHERE_CENTRE"]
+        for got, want in zip(placed[index], expected):
+            np.testing.assert_allclose(got.points, want.points, rtol=1e-12, atol=1e-12)
+            assert got.radius == pytest.approx(want.radius, rel=1e-12)
+            assert got.index == want.index and np.array_equal(got.desired, want.desired)
+
+
 def test_motion_that_needs_the_depsgraph_is_refused(empty_scene):
     scene = empty_scene
     ball = add_ball(scene, (0, -1, 1.5))

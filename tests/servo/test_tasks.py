@@ -80,3 +80,27 @@ def test_task_converges_on_a_9_joint_chain(name):
     q0 = q_star + rng.normal(0, 0.05, 9)
     _, norms, _ = run_servo(chain, q0, make, 300, DT, ServoSettings(gain=GAIN, method="REDUNDANCY"))
     assert norms[-1] < 1e-6 * max(1.0, norms[0]), (name, norms[0], norms[-1])
+
+
+def test_a_measure_without_the_interaction_is_the_task_s_error():
+    """What a bake keys after each step (``with_interaction`` False): the same error, bit for bit."""
+    rng = np.random.default_rng(21)
+    for _ in range(100):
+        point = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(1.5, 6.0)])
+        corners = point + rng.normal(scale=0.3, size=(4, 3))
+        desired = rng.normal(scale=0.2, size=2)
+        cases = [
+            (point_to_point, (point, desired)),
+            (sphere_to_circle, (point, 0.3, desired, 0.08, "RADIUS")),
+            (sphere_to_circle, (point, 0.3, desired, 0.08, "AREA")),
+            (sphere_to_point, (point, 0.3, desired)),
+            (polygon_to_polygon, (corners, rng.normal(scale=0.2, size=(4, 2)))),
+        ]
+        for task, arguments in cases:
+            full = task(*arguments)
+            measured = task(*arguments, with_interaction=False)
+            assert measured.interaction is None and measured.labels == full.labels
+            np.testing.assert_array_equal(measured.error, full.error)
+    stacked = stack_tasks([point_to_point(point, desired, with_interaction=False),
+                           sphere_to_point(point, 0.3, desired, with_interaction=False)], [1.0, 2.0])
+    assert stacked.interaction is None and stacked.error.size == 4

@@ -4,6 +4,7 @@ Several points stacked (eq. 13) describe a segment or a polygon such as the four
 corners of a painting.
 """
 
+import math
 
 import numpy as np
 
@@ -27,7 +28,8 @@ def point_feature(point):
     X, Y, Z = finite_array(point, "point", (3,)).tolist()
     if Z <= MIN_DEPTH:
         raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
-    x, y = X / Z, Y / Z
+    inv_z = 1.0 / Z
+    x, y = X * inv_z, Y * inv_z                 # as points_feature and points_value
     return Feature(np.array((x, y)), point_interaction(x, y, Z))
 
 
@@ -50,3 +52,17 @@ def points_feature(points):
         rows += (-inv_z, 0.0, x * inv_z, x * y, -(1.0 + x * x), y,
                  0.0, -inv_z, y * inv_z, 1.0 + y * y, -x * y, -x)
     return Feature(np.array(values), np.array(rows).reshape(-1, 6))
+
+
+def points_value(points):
+    """(x1, y1, x2, y2, ...) of N points (N, 3) in the camera frame: the value of ``points_feature`` (and of
+    ``point_feature`` for one), without the interaction matrix (what a bake keys after each step)."""
+    values = []
+    for X, Y, Z in np.asarray(points, dtype=float).reshape(-1, 3).tolist():
+        if not (Z > MIN_DEPTH and math.isfinite(X + Y + Z)):
+            if not math.isfinite(X + Y + Z):
+                raise ServoError("a target point contains NaN or infinite values")
+            raise ServoError("a target point is behind the eye or on the eye itself (depth <= 0)")
+        inv_z = 1.0 / Z
+        values += (X * inv_z, Y * inv_z)
+    return np.array(values)

@@ -43,7 +43,23 @@ def sphere_feature(centre, radius, form="CENTROID_AREA"):
     if form not in ("CENTROID_AREA", "CENTROID_RADIUS"):
         ellipse, plane = sphere_ellipse(centre, radius)
         return ellipse_feature(ellipse, plane, form)
-    X, Y, Z, radius = _checked(centre, radius)
+    area, xc, yc, sxx, sxy, syy, plane = _outline(*_checked(centre, radius))
+    return centroid_size_feature(area, xc, yc, sxx, sxy, syy, plane, form)
+
+
+def sphere_value(centre, radius, form="CENTROID_AREA"):
+    """The value s of ``sphere_feature`` for the centroid forms, without its interaction matrix: (xc, yc, a)
+    or (xc, yc, sqrt(a / pi)) (what a bake keys after each step: the error seen, not its rate)."""
+    area, xc, yc, *_ = _outline(*_checked(centre, radius))
+    if form == "CENTROID_AREA":
+        return np.array((xc, yc, area))
+    if form == "CENTROID_RADIUS":
+        return np.array((xc, yc, math.sqrt(area / math.pi)))
+    raise ServoError(f"sphere_value takes the centroid forms 'CENTROID_AREA' or 'CENTROID_RADIUS', got {form!r}")
+
+
+def _outline(X, Y, Z, radius):
+    """(area, xc, yc, sxx, sxy, syy, limb plane (A, B, C)) of a sphere's outline, in closed form."""
     r2 = radius * radius
     k = X * X + Y * Y + Z * Z - r2
     q11, q12, q22 = X * X - k, X * Y, Y * Y - k                 # Q = M[:2, :2]
@@ -56,9 +72,8 @@ def sphere_feature(centre, radius, form="CENTROID_AREA"):
         raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)")
     # S = -Q / v; covariance S^-1 / 4 = -v Q^-1 / 4; area pi / sqrt(det S) = pi v / sqrt(det Q)
     scale = -value_at_centre / (4.0 * det_q)
-    sxx, sxy, syy = scale * q22, -scale * q12, scale * q11
     area = math.pi * value_at_centre / math.sqrt(det_q)
-    return centroid_size_feature(area, xc, yc, sxx, sxy, syy, (X / k, Y / k, Z / k), form)
+    return area, xc, yc, scale * q22, -scale * q12, scale * q11, (X / k, Y / k, Z / k)
 
 
 def _checked(centre, radius):
