@@ -113,6 +113,10 @@ def _trust_damping(h, squares, reach, share=None):
     size = math.sqrt(sum(w * (a / b) ** 2 for a, b, w in zip(h, squares, t2)))
     if size <= reach:
         return 0.0, 0.0
+    if len(h) == 1:                                        # one weak direction: |t h| / (s + nu t^2) = reach
+        w = t2[0]
+        nu = (math.sqrt(w) * abs(h[0]) / reach - squares[0]) / w
+        return nu, np.array([nu * w])
     nu = 0.0
     for _ in range(30):
         inverse = [w / (b + nu * w) for b, w in zip(squares, t2)]          # t^2 / (s + nu t^2)

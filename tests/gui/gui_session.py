@@ -432,8 +432,8 @@ def session(args, results):
     region_3d.view_camera_zoom, region_3d.view_camera_offset = 0.0, (0.0, 0.0)
 
     # 5. Bake from the panel's button (the modal bake, progress in the status bar). Over 6000
-    # frames: on the one-point loop the bake is fast enough (about 40 us a frame) that 600 frames
-    # end within the first 30 ms step of the modal operator, before a poll sees it running.
+    # frames: the bake is fast enough (about 150 us a frame on this rig) that a short range could
+    # end within the first steps of the modal operator, before a poll sees it running.
     scene.frame_end = 6000
     ui = region_of(area, "UI")
     move(ui.x + ui.width // 2, ui.y + ui.height // 2)
