@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+_add = np.add.reduce
+
 
 class ServoError(ValueError):
     """Raised for input the visual-servo core cannot work with."""
@@ -28,6 +30,12 @@ def finite_array(value, name, shape=None):
         if array.shape != shape:
             raise ServoError(f"{name} must have shape {shape[0]}, got {array.shape}")
         if not math.isfinite(float(array.sum())):
+            raise ServoError(f"{name} contains NaN or infinite values")
+        return array
+    if shape is not None and len(shape) == 2 and array.ndim == 2 \
+            and shape[0] in (None, array.shape[0]) and shape[1] in (None, array.shape[1]):
+        # matrices (corners, points), every frame: one sum stands for all finite entries
+        if array.size and not math.isfinite(float(_add(_add(array)))):
             raise ServoError(f"{name} contains NaN or infinite values")
         return array
     if shape is not None:

@@ -117,7 +117,9 @@ def _trust_damping(h, squares, reach, share=None):
         w = t2[0]
         nu = (math.sqrt(w) * abs(h[0]) / reach - squares[0]) / w
         return nu, np.array([nu * w])
-    nu = 0.0
+    # each direction alone would need nu_i = (t |h| / reach - s) / t^2; the largest is a lower bound of
+    # nu (the whole is longer than any part), where the iteration (monotone from below) may start
+    nu = max(0.0, max((math.sqrt(w) * abs(a) / reach - b) / w for a, b, w in zip(h, squares, t2) if w > 0.0))
     for _ in range(30):
         inverse = [w / (b + nu * w) for b, w in zip(squares, t2)]          # t^2 / (s + nu t^2)
         part2 = [a * a * i / (b + nu * w) for a, i, b, w in zip(h, inverse, squares, t2)]   # (t y)^2

@@ -119,7 +119,7 @@ def polygon_to_polygon(corners, desired_corners, with_interaction=True):
     labels = _CORNER_LABELS.get(len(corners))
     if not with_interaction:                # (a measure: collinear corners still have an error)
         return Task(points_value(corners) - desired_corners.ravel(), None, labels or _corner_labels(len(corners)))
-    if _collinear(corners) or _collinear(desired_corners):
+    if _collinear(corners) or _desired_collinear(desired_corners):
         raise ServoError("the polygon's corners are collinear, so they do not fix the eye's pose")
     f = points_feature(corners)
     if labels is None:
@@ -143,6 +143,19 @@ def cylinder_to_lines(point, direction, radius, desired_lines):
     error[1] = wrap_angle(error[1])
     error[3] = wrap_angle(error[3])
     return Task(error, f.interaction, ("rho1", "theta1", "rho2", "theta2"))
+
+
+_checked_desired = {}       # desired corners (bytes) -> collinear: a bake asks for the same ones every frame
+
+
+def _desired_collinear(points):
+    key = points.tobytes()
+    found = _checked_desired.get(key)
+    if found is None:
+        if len(_checked_desired) > 64:
+            _checked_desired.clear()
+        found = _checked_desired[key] = _collinear(points)
+    return found
 
 
 def _collinear(points):
