@@ -60,6 +60,7 @@ bench: $(VENV)/.ready
 	$(PY) bench/core.py
 	$(PY) bench/bake.py
 	$(PY) bench/live.py
+	$(PY) bench/crowd.py
 
 clean:
 	rm -rf dist out .pytest_cache
