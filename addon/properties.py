@@ -82,19 +82,6 @@ class EyeServoBehavior(bpy.types.PropertyGroup):
                           description="The state machine's data (stack, timers, seen targets), as JSON; empty: start afresh")
 
 
-#: The last image error of each rig this session (``ID.session_uid`` of the armature -> norm): written every
-#: live frame, it is no ID property (a write to one tags the whole armature for re-evaluation again).
-_error_norms = {}
-
-
-def _get_error_norm(self):
-    return _error_norms.get(self.id_data.session_uid, 0.0)
-
-
-def _set_error_norm(self, value):
-    _error_norms[self.id_data.session_uid] = float(value)
-
-
 class EyeServoRig(bpy.types.PropertyGroup):
     """The Eye Servo settings of one armature."""
 
@@ -151,9 +138,8 @@ class EyeServoRig(bpy.types.PropertyGroup):
     behavior: PointerProperty(type=EyeServoBehavior)
     active_target: IntProperty(name="Active Target", default=0, min=0)
     status: StringProperty(name="Status", description="The last problem found, in plain words (empty when all is well)")
-    error_norm: FloatProperty(name="Image Error", get=_get_error_norm, set=_set_error_norm,
-                              description="Norm of the image error at the last servo step (normalized image units; "
-                                          "kept for the session, not saved)")
+    error_norm: FloatProperty(name="Image Error", default=0.0,
+                              description="Norm of the image error at the last servo step (normalized image units)")
     last_frame: IntProperty(name="Last Frame", default=-1, description="Frame of the last live servo step (internal)")
 
 
