@@ -1,7 +1,8 @@
-"""Benchmark of Bake Gaze against Blender's own alternative (not a test): prints one line per rig.
+"""Benchmark of Bake Gaze against Blender's own alternative (not a test): prints one line per case.
 
-    bake frames=250 ours_s=0.187 native_s=0.040 ratio=4.719
-    bake rig=rigify frames=250 ours_s=... native_s=... ratio=...
+    bake frames=250 ours_s=0.031 native_s=0.042 ratio=0.745
+    bake rig=rigify case=point frames=250 ours_s=... native_s=... ratio=...
+    bake rig=rigify case=point_parent|sphere_point|polygon frames=250 ... (see ``CASES``)
 
 * ours: the wall time of ``bpy.ops.eye_servo.bake(frame_start=1, frame_end=250)`` on the
   sample scene of ``sample_scenes/demo.py`` (9-DoF humanoid, eye camera, a POINT target on
@@ -27,9 +28,10 @@ each timed alone), with,
 for reference, the general path's kinematics and law per frame. Target (the issue): ratio <= 0.35.
 With ``--profile`` it also prints (as ``#`` lines) the time per frame of the add-on's main
 functions (wrapped in place) and a cProfile of one of our bakes on the sample rig
-(``--profile=rigify``: on the metarig; both options may be given).
+(``--profile=rigify``: on the metarig; both options may be given). ``--cases=a,b`` runs only those
+Rigify cases.
 
-    .venv/bin/python bench/bake.py [--profile] [--profile=rigify]
+    .venv/bin/python bench/bake.py [--profile] [--profile=rigify] [--cases=point,polygon]
 """
 
 import contextlib
