@@ -28,8 +28,8 @@ each timed alone), with,
 for reference, the general path's kinematics and law per frame. Target (the issue): ratio <= 0.35.
 With ``--profile`` it also prints (as ``#`` lines) the time per frame of the add-on's main
 functions (wrapped in place) and a cProfile of one of our bakes on the sample rig
-(``--profile=rigify``: on the metarig; both options may be given). ``--cases=a,b`` runs only those
-Rigify cases.
+(``--profile=rigify``: on the metarig; both options may be given). ``--cases=a,b`` runs those Rigify
+cases only, besides the sample rig and the point case.
 
     .venv/bin/python bench/bake.py [--profile] [--profile=rigify] [--cases=point,polygon]
 """
