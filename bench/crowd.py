@@ -18,7 +18,6 @@ Fresh scene per side, best of ``RUNS``, the sides taking turns. Goal (the issue)
     .venv/bin/python bench/crowd.py [--rigs=N]
 """
 
-import importlib.util
 import os
 import sys
 import time
@@ -36,14 +35,9 @@ RUNS = 2
 SPACING = 1.5
 
 
-def _load_bake_bench():
-    spec = importlib.util.spec_from_file_location("eye_servo_bench_bake", os.path.join(HERE, "bake.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-bench = _load_bake_bench()
+if HERE not in sys.path:
+    sys.path.insert(0, HERE)
+import bake as bench  # noqa: E402  (bench/bake.py: its scenes, Damped Track set-up and output helpers)
 
 
 def build_crowd(side, rigs):
