@@ -13,7 +13,6 @@ import math
 import numpy as np
 from mathutils import Euler, Matrix, Quaternion
 
-from .chain import EULER_ORDERS
 
 
 def rotation_matrix_of(pose_bone):

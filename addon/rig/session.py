@@ -235,7 +235,7 @@ class RigSession:
         return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
 
     def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None,
-             world_of=None, primitives=None):
+             primitives=None):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
@@ -245,13 +245,13 @@ class RigSession:
         motion (over a base motion: the layer's offsets, so the base counts as a disturbance).
         ``select(primitives, R_wc, origin)``: the targets to servo on now (a behaviour, e.g.
         ``behavior.Perception``); when it returns none the chain goes back toward ``rest_q``.
-        ``world_of(obj)``: the targets' world matrices (default: the depsgraph's); ``primitives``: the
-        targets already placed at this frame (``TargetReader.along``), read from neither.
+        ``primitives``: the targets already placed at this frame (``TargetReader.along``), else they
+        are placed from the depsgraph's evaluated matrices.
         """
         J, R_wc, origin = self._camera_and_jacobian(state, depsgraph, use_model)
         if primitives is None:
             reader = self.reader or TargetReader(self.settings, self.intrinsics, self.spheres)
-            primitives = reader.at(world_of or evaluated_world(depsgraph))
+            primitives = reader.at(evaluated_world(depsgraph))
         if select is not None and dt > 0.0:
             primitives = select(primitives, R_wc, origin)
             chosen = tuple(p.index for p in primitives)

@@ -132,22 +132,15 @@ class TargetReader:
 
     def at(self, world_of):
         """The targets as world-space primitives, each object's world matrix given by ``world_of``."""
-        primitives = []
-        for obj, local, template in self.entries:
+        def one_frame(obj):
             try:
-                world = world_of(obj)
+                return np.asarray(world_of(obj), dtype=float)[None]
             except ReferenceError:
-                raise RigError(f"target {template.index + 1}'s object was deleted") from None
-            if local is None:
-                points = world[None, :3, 3]
-            else:
-                points = local @ world[:3, :3].T + world[:3, 3]
-            radius = template.radius
-            if local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):     # the mesh's sphere scales with it
-                radius = template.radius * float(np.max(np.linalg.norm(world[:3, :3], axis=0)))
-            primitives.append(template._replace(points=points, radius=radius))
-        return primitives
+                raise RigError(f"target {self._index_of(obj) + 1}'s object was deleted") from None
+        return self.along(one_frame)[0]
 
+    def _index_of(self, obj):
+        return next(template.index for o, _, template in self.entries if o == obj)
 
     def along(self, worlds_of):
         """``at`` for every frame of a range at once: ``worlds_of(obj)`` gives an object's world matrices

@@ -180,7 +180,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     m = split.rank
     if reach_weights is not None:
         reach_weights = np.asarray(reach_weights, dtype=float)
-        if reach_weights.shape != (n,) or not math.isfinite(float(reach_weights.sum())) or reach_weights.min() < 0.0:
+        if reach_weights.shape != (n,) or not math.isfinite(_add(reach_weights)) or reach_weights.min() < 0.0:
             raise ServoError(f"the reach weights must be {n} non-negative numbers")
     primary, _ = split.solve(rate, settings.weak_reach / dt, reach_weights)   # (J1 D)^# d e1/dt, scaled coordinates
     if scale is not None:
@@ -205,11 +205,10 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     secondary = None
     critical = None
     if settings.method == "REDUNDANCY":
-        moving = primary if wanted is None else primary + wanted
         scaled_kernel = None
         if m < n:                                          # E (D E when weighted), made only if an axis is critical
             scaled_kernel = (lambda: split.kernel) if scale is None else (lambda: scale[:, None] * split.kernel)
-        secondary, critical = redundancy_velocity(q, moving, scaled_kernel, limits, settings.rho, settings.rho1, dt)
+        secondary, critical = redundancy_velocity(q, candidate, scaled_kernel, limits, settings.rho, settings.rho1, dt)
     elif settings.method == "GRADIENT" and m < n:
         secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (lambda: split.kernel, scale))
     if wanted is not None:

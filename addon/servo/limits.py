@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ServoError, finite_array
+from .errors import ServoError
 
 _any = np.logical_or.reduce        # ndarray.any without its Python wrapper: the law calls it every frame
 
