@@ -97,12 +97,36 @@ def axes_from_frames(chain, state, frames, heads):
         if dof.kind == "ROTATION":
             if b not in local:
                 # in a mirrored frame (det < 0) a positive angle turns the other way in the world
-                local[b] = P[:3, :3] @ euler_axes(state.euler[b], chain.orders[b]) * np.sign(np.linalg.det(P[:3, :3]))
+                local[b] = P[:3, :3] @ euler_axes(state.euler[b], chain.orders[b]) * (1.0 if _determinant3(P) >= 0.0 else -1.0)
             axis = local[b][:, dof.axis]
             axes[i] = axis / np.linalg.norm(axis)
         else:   # a unit of location moves the head along P's (scaled) axis
             axes[i] = P[:3, dof.axis]
     return axes, pivots
+
+
+def _determinant3(matrix):
+    """The determinant of a matrix's upper-left 3 x 3, in plain arithmetic (no LAPACK call)."""
+    (a, b, c), (d, e, f), (g, h, i) = (row[:3] for row in np.asarray(matrix)[:3].tolist())
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def affine_inverse(matrix):
+    """The inverse of a 4 x 4 affine matrix (last row 0 0 0 1), in closed form and double precision.
+
+    numpy's LAPACK inverse may wait milliseconds for its threads on a busy machine (measured: 4 ms a
+    call for a 4 x 4 with the other core loaded); a chain model inverts a dozen when a bake starts.
+    """
+    matrix = np.asarray(matrix, dtype=float)
+    a = matrix[:3, :3]
+    cofactors = np.array([np.cross(a[1], a[2]), np.cross(a[2], a[0]), np.cross(a[0], a[1])])
+    determinant = float(a[0] @ cofactors[0])
+    if determinant == 0.0:
+        raise ZeroDivisionError("the matrix has a zero scale")
+    inverse = np.eye(4)
+    inverse[:3, :3] = cofactors.T / determinant
+    inverse[:3, 3] = -inverse[:3, :3] @ matrix[:3, 3]
+    return inverse
 
 
 class ChainModel:
@@ -128,10 +152,10 @@ class ChainModel:
                 parent_rest = np.array(bone.parent.matrix_local) if bone.parent else np.eye(4)
             else:
                 parent_rest = np.array(armature[chain.bones[index - 1]].matrix_local)
-            rest_offsets.append(np.linalg.inv(parent_rest) @ rest)
+            rest_offsets.append(affine_inverse(parent_rest) @ rest)
         self.rest_offsets = np.array(rest_offsets)
         eye_world = np.asarray(armature_world, dtype=float) @ np.asarray(pose_matrices[-1], dtype=float)
-        self.camera_offset = np.linalg.inv(eye_world) @ np.asarray(camera_world, dtype=float)
+        self.camera_offset = affine_inverse(eye_world) @ np.asarray(camera_world, dtype=float)
         self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
         self.armature_world = self.parent_matrix = None
         self._prepare()

@@ -21,6 +21,7 @@ import numpy as np
 from mathutils import Euler, Matrix, Quaternion
 
 from .keys import fcurves_of
+from .kinematics import affine_inverse
 
 #: The transform channels of an object and their default values.
 TRANSFORM_PATHS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale",
@@ -193,8 +194,8 @@ class Trajectory:
             world_now = np.array(evaluated.matrix_world)
             basis_now = basis_matrices(obj, [depsgraph.scene.frame_current])[0]
             try:
-                fixed = world_now @ np.linalg.inv(basis_now)
-            except np.linalg.LinAlgError:
+                fixed = world_now @ affine_inverse(basis_now)
+            except ZeroDivisionError:
                 return None, f"'{obj.name}' has a zero scale"
             if np.abs(basis_now - np.array(evaluated.matrix_basis)).max() > CHECK_TOLERANCE:
                 return None, f"the motion of '{obj.name}' could not be reproduced from its F-Curves"

@@ -22,6 +22,7 @@ from mathutils import Matrix, Vector
 from ..gait import plan_feet, two_bone_knee
 from .errors import RigError
 from .keys import replace_keys
+from .kinematics import affine_inverse
 from .pose import channel_values, rotation_data_path
 
 LEG_PROPERTIES = ("thigh_left", "shin_left", "thigh_right", "shin_right")
@@ -170,7 +171,7 @@ def step_feet(scene, armature, frames, step_length=None, lift=0.05):
 
     plan = plan_feet(to_world(hips[legs[0][0]]), to_world(hips[legs[1][0]]), to_world(ankles0[0]),
                      to_world(ankles0[1]), step_length=step_length, lead=LEAD, lift=lift)
-    inverse = np.linalg.inv(world)
+    inverse = affine_inverse(world)
     unreached = 0
     for (thigh, shin), ankles in zip(legs, (plan.left, plan.right)):
         ankles = ankles @ inverse[:3, :3].T + inverse[:3, 3]          # back to armature space

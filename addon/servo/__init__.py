@@ -5,7 +5,7 @@
   cylinders (eq. 3, 13-15);
 * ``tasks``: X-to-Y tasks, their stacking and the combination matrix (section 4.1, eq. 6);
 * ``kinematics``: the chain Jacobian J(q) and H = L J (eq. 4-5);
-* ``split``: the task split once a step: rank, combination matrix, filtered inverse, kernel (eq. 1, 6);
+* ``split``: the task split once a step: rank, combination matrix, filtered inverse, null-space projector (eq. 1, 6);
 * ``law``: the control law with joint-limit avoidance (eq. 1, 2, 9-11), one general step for every task;
 * ``limits``: joint limits, gradient (eq. 7-8) and redundancy (eq. 9-12) schemes;
 * ``saturation``: the final guarantee that no joint ever crosses a limit;

@@ -41,7 +41,7 @@ import numpy as np
 
 from .errors import ServoError
 from .limits import JointLimits, gradient_velocity, redundancy_velocity
-from .saturation import BOUND_MARGIN, bounded_least_squares, scale_into_box, step_is_within_limits, velocity_bounds
+from .saturation import BOUND_MARGIN, bounded_least_squares, scale_into_box, velocity_bounds
 from .split import split_task
 
 METHODS = ("NONE", "GRADIENT", "REDUNDANCY")
@@ -191,36 +191,41 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         z = np.asarray(secondary_velocity, dtype=float)
         if z.shape != (n,) or not math.isfinite(float(z.sum())):
             raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
-        if m < n:                                          # weighted projector D E E^T D^-1 on Ker J1
-            kernel = split.kernel
+        if m < n:                                          # weighted projector D P D^-1 on Ker J1
             unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
-            wanted = kernel @ (kernel.T @ unscaled)
+            wanted = split.project(unscaled)
             if scale is not None:
                 wanted *= scale
 
     candidate = primary if wanted is None else primary + wanted
-    if _accepted(candidate, q, dt, limits, settings):       # nothing braked, nothing past a limit: done
+    rows = limits.check_rows(settings.rho, BOUND_MARGIN)
+    x = q.tolist()
+    method = settings.method
+    within, critical_axes = _look(candidate, x, dt, rows, method)
+    if within and not critical_axes:                        # nothing braked, nothing past a limit: done
         return StepResult(candidate, 1.0, m, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), False, split.weak)
 
     secondary = None
     critical = None
-    if settings.method == "REDUNDANCY":
-        scaled_kernel = None
-        if m < n:                                          # E (D E when weighted), made only if an axis is critical
-            scaled_kernel = (lambda: split.kernel) if scale is None else (lambda: scale[:, None] * split.kernel)
-        secondary, critical = redundancy_velocity(q, candidate, scaled_kernel, limits, settings.rho, settings.rho1, dt)
-    elif settings.method == "GRADIENT" and m < n:
-        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, (lambda: split.kernel, scale))
+    null_space = split if m < n else None
+    if method == "REDUNDANCY":
+        secondary, critical = redundancy_velocity(q, candidate, null_space, limits, settings.rho, settings.rho1, dt,
+                                                  scale, critical_axes)
+    elif method == "GRADIENT" and null_space is not None:
+        secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, null_space, scale)
     if wanted is not None:
         secondary = wanted if secondary is None else wanted + secondary
-    velocity = primary if secondary is None else primary + secondary
     if critical is None:
         critical = np.zeros(n, dtype=bool)
-
-    if step_is_within_limits(q, velocity, limits, dt):
+    if secondary is None:
+        velocity = primary
+    else:
+        velocity = primary + secondary
+        within = _look(velocity, x, dt, rows, None)[0]
+    if within:
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak)
     lower, upper = velocity_bounds(q, limits, dt)
-    velocity, s, saturated = scale_into_box(primary, secondary, split.kernel if m < n else None, lower, upper, scale)
+    velocity, s, saturated = scale_into_box(primary, secondary, null_space, lower, upper, scale)
     bent = False
     if s < BEND_BELOW:
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
@@ -228,32 +233,32 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     return StepResult(velocity, s, m, critical, saturated, bent, split.weak)
 
 
-def _accepted(velocity, q, dt, limits, settings):
-    """True when ``velocity`` is already the step: no axis critical at q + q' dt (REDUNDANCY, eq. 12) or
-    past its activation threshold (GRADIENT, eq. 8: the gradient of h_s is zero), and q + q' dt inside
-    the limits with q' within its speed limits (the final guarantee would keep it as it is).
+def _look(velocity, q, dt, rows, method):
+    """(within, axes) for the step ``velocity`` from joints ``q`` (a list): within is True when q + q' dt
+    stays inside the (margin-shrunk) limits with q' within its speed limits (the final guarantee would
+    keep it as it is); axes are the joints the avoidance ``method`` acts on: for REDUNDANCY those
+    critical at q + q' dt (past a threshold, moving toward the limit, eq. 12), for GRADIENT those past
+    a threshold (eq. 8: elsewhere the gradient of h_s is zero). ``rows``: ``JointLimits.check_rows``.
 
     The test the avoidance and the final guarantee begin with, on every joint at once, in plain
     arithmetic (a dozen numpy calls cost more than this loop on a chain's few joints).
     """
-    method = settings.method
     redundancy, gradient = method == "REDUNDANCY", method == "GRADIENT"
-    for v, x, (low, high, inner_low, inner_high, top) in zip(velocity.tolist(), q.tolist(),
-                                                            limits.check_rows(settings.rho, BOUND_MARGIN)):
+    within = True
+    axes = []
+    for k, (v, x, (low, high, inner_low, inner_high, top)) in enumerate(zip(velocity.tolist(), q, rows)):
         step = v * dt
-        if redundancy:                      # critical at q + q' dt: past the threshold, moving toward the limit
+        if redundancy:
             room = high - x
-            if step > (room if room > 0.0 else 0.0):
-                return False
-            room = low - x
-            if step < (room if room < 0.0 else 0.0):
-                return False
+            if step > (room if room > 0.0 else 0.0) or step < (low - x if low < x else 0.0):
+                axes.append(k)
         elif gradient and (x > high or x < low):
-            return False
-        predicted = x + step
-        if not (inner_low <= predicted <= inner_high) or v > top or -v > top:
-            return False                    # (also False for NaN)
-    return True
+            axes.append(k)
+        if within:
+            predicted = x + step
+            if not (inner_low <= predicted <= inner_high) or v > top or -v > top:
+                within = False              # (also for NaN)
+    return within, axes
 
 
 #: Below this task scale the limits have all but stopped the task along its direction: a step that

@@ -5,7 +5,7 @@
 * ``gradient_velocity``: the classical secondary task, the gradient of the cost h_s of
   eq. 8 with activation thresholds at rho of the range from each limit (eq. 7),
   projected onto the null space of the main task (eq. 1-2).
-* ``redundancy_velocity``: the paper's scheme (eq. 9-12): in a basis E of Ker J1, find
+* ``redundancy_velocity``: the paper's scheme (eq. 9-12): in Ker J1 (a basis E, never formed), find
   the combination a* = F^+ s that stops, with the smooth weights gamma_k of eq. 12, the
   motion of every axis that is in its critical zone and moving toward its limit. The
   zone is tested at the predicted q + q' dt (testing at q lets one large step jump a
@@ -75,6 +75,15 @@ class JointLimits:
             found = cache[key] = list(zip(*(a.tolist() for a in columns)))
         return found
 
+    def threshold_rows(self, rho):
+        """Per joint, the (lower, upper) activation thresholds at rho (eq. 7) as Python floats, cached."""
+        key = ("zones", rho)
+        cache = self._cache
+        found = cache.get(key)
+        if found is None:
+            found = cache[key] = list(zip(*(a.tolist() for a in self.thresholds(rho))))
+        return found
+
     def inner_bounds(self, relative_margin):
         """The limits moved inward by relative_margin * (1 + |limit|) (never past each other)."""
         key = ("inner", relative_margin)
@@ -131,23 +140,19 @@ def joint_limit_cost(q, limits, rho, alpha):
     return alpha * float(excess @ per_span), 2.0 * alpha * per_span
 
 
-def gradient_velocity(q, limits, rho, alpha, gain, kernel):
+def gradient_velocity(q, limits, rho, alpha, gain, null_space, scale=None):
     """Secondary-task velocity -gain P dh_s/dq, with P the projector onto Ker J1 (eq. 1-2, 7-8).
 
-    ``kernel`` is (E, D): E an orthonormal basis of the null space in scaled coordinates
-    and D the per-joint scale (q = D y, None for no scaling), so zero-weight joints never
-    move. Returns None when no axis is past a threshold.
+    ``null_space``: the task's split (``project``: P in scaled coordinates, q = D y); ``scale``: the
+    per-joint scale D (None for no scaling), so zero-weight joints never move: -gain D P D dh_s/dq.
+    Returns None when no axis is past a threshold.
     """
-    basis, scale = kernel
     _, gradient = joint_limit_cost(q, limits, rho, alpha)
-    if not gradient.any():
-        return None
-    basis = basis() if callable(basis) else basis
-    if basis.shape[1] == 0:
+    if not gradient.any() or null_space.kernel_size == 0:
         return None
     if scale is None:
-        return -gain * (basis @ (basis.T @ gradient))
-    return -gain * scale * (basis @ (basis.T @ (scale * gradient)))
+        return -gain * null_space.project(gradient)
+    return -gain * scale * null_space.project(scale * gradient)
 
 
 def braking_weight(position, low_start, low_stop, high_start, high_stop):
@@ -162,62 +167,80 @@ def braking_weight(position, low_start, low_stop, high_start, high_stop):
     return t * t * (3.0 - 2.0 * t)
 
 
-def _minimum_norm_solution(rows, targets):
-    """a* = F^+ s (eq. 11) for F given as a list of rows, with closed forms for the one- and
-    two-axis cases met nearly every frame."""
-    if len(rows) == 1:
-        f0 = rows[0]
-        norm2 = float(f0 @ f0)
-        return f0 * (targets[0] / norm2) if norm2 > 1e-20 else f0 * 0.0
-    if len(rows) == 2 and rows[0].size >= 2:
-        f0, f1 = rows
-        g00, g01, g11 = float(f0 @ f0), float(f0 @ f1), float(f1 @ f1)
+def _minimum_norm_combination(gram, targets):
+    """y with F F^T y = s for the rows F of the braked axes (so a* = F^T y = F^+ s, eq. 11), from their
+    Gram matrix ``gram`` = F F^T, with closed forms for the one- and two-axis cases met nearly every frame."""
+    if len(targets) == 1:
+        g = float(gram[0, 0])
+        return np.array([targets[0] / g if g > 1e-20 else 0.0])
+    if len(targets) == 2:
+        g00, g01, g11 = float(gram[0, 0]), float(gram[0, 1]), float(gram[1, 1])
         det = g00 * g11 - g01 * g01
         if det > 1e-10 * g00 * g11:
-            y0 = (g11 * targets[0] - g01 * targets[1]) / det
-            y1 = (g00 * targets[1] - g01 * targets[0]) / det
-            return y0 * f0 + y1 * f1
-    return np.linalg.lstsq(np.array(rows), np.array(targets), rcond=1e-10)[0]
+            return np.array([(g11 * targets[0] - g01 * targets[1]) / det, (g00 * targets[1] - g01 * targets[0]) / det])
+    # F^+ s = F^T (F F^T)^+ s; the Gram squares the conditioning of F (rcond 1e-6 on F's singular values)
+    return np.linalg.lstsq(gram, np.array(targets), rcond=1e-12)[0]
 
 
-def redundancy_velocity(q, primary, kernel_basis, limits, rho, rho1, dt, max_rounds=None):
+def moving_into_zones(steps, q, zones, skip=()):
+    """The axes k (not in ``skip``) that the joint step q'_k dt takes past an activation threshold
+    toward its limit (``zones``: (lower, upper) threshold pairs, ``JointLimits.threshold_rows``).
+
+    Past a threshold at q + q' dt and moving toward that limit <=> the step exceeds
+    max(threshold - q, 0) upward or is below min(threshold - q, 0) downward. A few joints: plain
+    arithmetic (a dozen numpy calls cost more than this loop).
+    """
+    found = []
+    for k, (step, x, (low, high)) in enumerate(zip(steps, q, zones)):
+        room = high - x
+        if step > (room if room > 0.0 else 0.0) or step < (low - x if low < x else 0.0):
+            if k not in skip:
+                found.append(k)
+    return found
+
+
+def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=None, critical=None, max_rounds=None):
     """Null-space velocity of eq. 9-12 (or None when no axis is critical) and the critical-axes mask.
 
-    ``primary`` is the main-task velocity (-lambda J1^+ e1); ``kernel_basis`` E (n x n_a)
-    spans Ker J1 (E E^T its projector; or a function giving E, called only when an axis
-    is critical; None for an empty kernel). The returned velocity E b satisfies, for each critical axis k,
-    (E b)_k = -gamma_k primary_k in the least-squares sense (a* = F^+ s). An axis is
-    critical when, at the predicted q + q' dt, it is past its activation threshold and
-    moving toward its limit; gamma_k is taken at that predicted position.
+    ``primary`` is the main-task velocity (-lambda J1^+ e1); ``null_space`` the task's split
+    (``kernel_size``, ``kernel_columns``: P[:, S] of the projector P = E E^T on Ker J1; None for an
+    empty kernel) and ``scale`` the per-joint scale D (None: none), the null-space motions being D E b.
+    The returned velocity D E b satisfies, for each critical axis k, (D E b)_k = -gamma_k primary_k in
+    the least-squares sense (a* = F^+ s with F = (D E)_S, eq. 11), computed as Q[:, S] (Q[S, S])^+ s with
+    Q = D P D, since (D E) F^+ = Q[:, S] Q[S, S]^+ for any orthonormal basis E. An axis is critical
+    when, at the predicted q + q' dt, it is past its activation threshold and moving toward its
+    limit; gamma_k is taken at that predicted position. ``critical``: those axes when the caller has
+    found them already (``moving_into_zones``), else they are found here.
     """
-    low_start, high_start = limits.thresholds(rho)
-    # Past a threshold at q + q' dt and moving toward that limit <=> the step q' dt
-    # exceeds max(threshold - q, 0) (upward) or is below min(threshold - q, 0) (downward).
-    room_up = np.maximum(high_start - q, 0.0)
-    room_down = np.minimum(low_start - q, 0.0)
-    step = primary * dt
-    critical = (step > room_up) | (step < room_down)
-    if kernel_basis is None or not _any(critical):
-        return None, critical
-    if callable(kernel_basis):
-        kernel_basis = kernel_basis()
-    if kernel_basis.shape[1] == 0:
-        return None, critical
-    low_stop, high_stop = limits.thresholds(rho1)
-    rows, targets = [], []
-    new = critical.nonzero()[0].tolist()
+    zones = limits.threshold_rows(rho)
+    x = q.tolist()
+    if critical is None:
+        critical = moving_into_zones((primary * dt).tolist(), x, zones)
+    mask = np.zeros(q.size, dtype=bool)
+    if not critical:
+        return None, mask
+    mask[critical] = True
+    if null_space is None or null_space.kernel_size == 0:
+        return None, mask
+    stops = limits.threshold_rows(rho1)
+    steps = (primary * dt).tolist()
+    wanted = primary.tolist()
+    joints, targets = [], []
+    new = critical
     correction = None
     for _ in range(max_rounds or q.size):
         for k in new:
-            gamma = braking_weight(q[k] + step[k], low_start[k], low_stop[k], high_start[k], high_stop[k])
-            rows.append(kernel_basis[k])
-            targets.append(-gamma * primary[k])          # eq. 12: (E a)_k = -gamma_k q'1_k
-        correction = kernel_basis @ _minimum_norm_solution(rows, targets)
-        step = (primary + correction) * dt
-        toward = (step > room_up) | (step < room_down)
-        toward &= ~critical
-        if not _any(toward):
+            (low_start, high_start), (low_stop, high_stop) = zones[k], stops[k]
+            gamma = braking_weight(x[k] + steps[k], low_start, low_stop, high_start, high_stop)
+            joints.append(k)
+            targets.append(-gamma * wanted[k])           # eq. 12: (D E a)_k = -gamma_k q'1_k
+        columns = null_space.kernel_columns(joints)
+        if scale is not None:
+            columns = scale[:, None] * columns * scale.take(joints)
+        correction = columns @ _minimum_norm_combination(columns.take(joints, axis=0), targets)
+        steps = ((primary + correction) * dt).tolist()
+        new = moving_into_zones(steps, x, zones, joints)
+        if not new:
             break
-        new = toward.nonzero()[0].tolist()
-        critical |= toward
-    return correction, critical
+        mask[new] = True
+    return correction, mask

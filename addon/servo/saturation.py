@@ -74,23 +74,24 @@ def _largest_scale(a, b, lower, upper):
 HOLD_CONDITIONING = 1e-2
 
 
-def _held_affine(primary, preferred, kernel, scale, held, bounds):
+def _held_affine(primary, preferred, null_space, scale, held, bounds):
     """(a, b) with q'(s) = s a + b = s p + w + D E c(s) and q'_k(s) = bound_k for every held joint k.
 
     c(s) is the smallest null-space combination that holds them (the redundancy scheme's a* = F^+ s of
-    eq. 10-11, made exact): D E E_S^T (E_S E_S^T)^+ (bounds - s p_S - w_S) / d_S, filtered.
+    eq. 10-11, made exact): D E E_S^T (E_S E_S^T)^+ (bounds - s p_S - w_S) / d_S, filtered; with the
+    projector P = E E^T that is D P[:, S] (P[S, S])^+ (...) / d_S (``split.kernel_columns``).
     """
     if not held:
         return primary, preferred
-    rows = kernel[held]                                    # E_S (unscaled: rows of norm <= 1)
-    gram = rows @ rows.T
+    columns = null_space.kernel_columns(held)              # P[:, S] = E E_S^T
+    gram = columns[held]                                   # E_S E_S^T (unscaled: diagonal <= 1)
     if len(held) == 1:
         g = float(gram[0, 0])
         inverse = np.array([[1.0 / max(g, HOLD_CONDITIONING)]]) if g > 0.0 else np.zeros((1, 1))
     else:
         values, vectors = np.linalg.eigh(gram)
         inverse = (vectors / np.maximum(values, HOLD_CONDITIONING)) @ vectors.T
-    motion = kernel @ (rows.T @ inverse)                   # n x |S|: null motion per unit hold (unscaled)
+    motion = columns @ inverse                             # n x |S|: null motion per unit hold (unscaled)
     d = np.ones(len(held)) if scale is None else scale[held]
     if scale is not None:
         motion = scale[:, None] * motion
@@ -100,12 +101,13 @@ def _held_affine(primary, preferred, kernel, scale, held, bounds):
     return a, b
 
 
-def scale_into_box(primary, secondary, kernel, lower, upper, scale=None):
+def scale_into_box(primary, secondary, null_space, lower, upper, scale=None):
     """The law's velocity made to fit the box [lower, upper], its task scaled as a whole.
 
     ``primary`` p: the main task's velocity (its image motion is J1 p); ``secondary`` w: the
     null-space motion the avoidance method and the caller's secondary task want (None: none);
-    ``kernel`` E: an orthonormal basis of Ker J1 D (n x n-m, None when empty); ``scale`` D.
+    ``null_space``: the task's split, for Ker J1 D (``kernel_size``, ``kernel_columns``; None when
+    the kernel is empty); ``scale`` D.
     Returns (q', s, held mask) with q' = s p + w' + D E c: the task's image motion is exactly
     s J1 p, never bent, and s in [0, 1] is as large as the box allows. The joint that overshoots
     most is held at its bound through the null space (SNS: Flacco, De Luca, Khatib, IEEE T-RO
@@ -118,13 +120,13 @@ def scale_into_box(primary, secondary, kernel, lower, upper, scale=None):
     if not movable.all():                                  # weight 0: the joint is locked, it stays
         lower = np.where(movable, lower, np.minimum(lower, 0.0))
         upper = np.where(movable, upper, np.maximum(upper, 0.0))
-    room = 0 if kernel is None else kernel.shape[1]
+    room = 0 if null_space is None else null_space.kernel_size
     best_s, best = -1.0, None
     for preferred in ((secondary, None) if secondary is not None else (None,)):
         w = np.zeros(n) if preferred is None else preferred
         held, bounds = [], []
         for _ in range(room + 1):
-            a, b = _held_affine(primary, w, kernel, scale, held, bounds)
+            a, b = _held_affine(primary, w, null_space, scale, held, bounds)
             s = _largest_scale(a, b, lower, upper)
             if s > best_s + 1e-12:
                 best_s, best = s, s * a + b

@@ -1,4 +1,4 @@
-"""The main task split once a step: rank, combination matrix, filtered inverse and kernel (eq. 1, 6).
+"""The main task split once a step: rank, combination matrix, filtered inverse and null space (eq. 1, 6).
 
 One symmetric eigendecomposition of the smaller Gram matrix of H D gives everything the law needs:
 (H D)(H D)^T = U diag(sigma^2) U^T (l x l) when the task has fewer rows than the chain has joints
@@ -16,10 +16,11 @@ V^T (n x n). Then:
   asks for stays within ``reach``, and damped by the smallest nu that keeps it there beyond (a
   trust region: Levenberg-Marquardt on the weak directions only). Near the goal the steps are small
   and every direction is exact again, so the error still converges;
-* an orthonormal basis E of Ker (J1 D), for the secondary task and the joint-limit schemes
-  (eq. 1, 9-12): E is exact to rounding, so their motion never disturbs the task. It is computed
-  when first asked for (``kernel``): a step where no joint nears a limit and no secondary task is
-  given never needs it.
+* the null space Ker (J1 D), for the secondary task and the joint-limit schemes (eq. 1, 9-12),
+  through its projector P = I - V_m V_m^T with V_m = (H D)^T U_m diag(1 / sigma): P z, or the columns
+  P[:, S] of the joints S a scheme brakes or holds (for any orthonormal basis E of the kernel,
+  E E^T = P and E E_S^T = P[:, S], so no basis of the kernel is ever needed). V_m is made when
+  first asked for: a step where no joint nears a limit and no secondary task is given never needs it.
 
 A Gram matrix squares the condition number: singular values are resolved down to about 1e-7 of the
 largest, below the default rank tolerance (1e-6) and far below the weak threshold (0.1).
@@ -40,32 +41,50 @@ _add = np.add.reduce
 
 
 class TaskSplit:
-    """H D split once: ``top`` its largest singular value, ``rank`` m, ``kernel`` E (n x n-m, made
-    when first asked for), ``solve(r, reach)`` = (J1 D)^# r, and ``weak``: how many of the m
-    directions are weak (sigma < conditioning x top)."""
+    """H D split once: ``top`` its largest singular value, ``rank`` m, ``solve(r, reach)`` = (J1 D)^# r,
+    ``weak``: how many of the m directions are weak (sigma < conditioning x top), and its null space
+    Ker (J1 D) through the projector P = I - V V^T (V: the m right singular vectors, made when first
+    asked for): ``project(z)`` = P z, ``kernel_columns(S)`` = P[:, S], ``kernel_size`` = n - m."""
 
-    __slots__ = ("Hs", "top", "rank", "weak", "_left", "_basis", "_squares", "_sigmas", "_kernel")
+    __slots__ = ("Hs", "top", "rank", "weak", "kernel_size", "_left", "_basis", "_squares", "_sigmas", "_rows")
 
-    def __init__(self, Hs, top, rank, weak, left, basis, squares, kernel=None):
+    def __init__(self, Hs, top, rank, weak, left, basis, squares):
         self.Hs = Hs
         self.top = top
         self.rank = rank
         self.weak = weak
+        self.kernel_size = Hs.shape[1] - rank
         self._left = left              # basis: U_m (l x m) when True, else V_m (n x m)
         self._basis = basis
         self._squares = squares        # sigma^2 of the m directions, ascending
         self._sigmas = None
-        self._kernel = kernel
+        self._rows = None if left else basis
 
     @property
-    def kernel(self):
-        """E: an orthonormal basis of Ker (J1 D), n x (n - m)."""
-        kernel = self._kernel
-        if kernel is None:
-            n = self.Hs.shape[1]
-            _, vectors = _eigh(self.Hs.T @ self.Hs)         # ascending: the n - m smallest span the kernel
-            kernel = self._kernel = vectors[:, :n - self.rank]
-        return kernel
+    def row_basis(self):
+        """V_m (n x m): an orthonormal basis of the row space of H D, V_m = (H D)^T U_m / sigma."""
+        rows = self._rows
+        if rows is None:
+            sigmas = self._sigmas
+            if sigmas is None:
+                sigmas = self._sigmas = np.sqrt(self._squares)
+            rows = self._rows = (self.Hs.T @ self._basis) / sigmas
+        return rows
+
+    def project(self, z):
+        """P z: the part of z (scaled coordinates) in Ker (J1 D), whose motion never moves the task (eq. 1)."""
+        rows = self.row_basis
+        return z - rows @ (z @ rows)
+
+    def kernel_columns(self, joints):
+        """P[:, S] (n x |S|) for the joint indices S: E E_S^T for any orthonormal basis E of the kernel,
+        so that P[S, S] = E_S E_S^T. The joint-limit schemes hold or brake joints S through them."""
+        rows = self.row_basis
+        columns = rows @ rows.take(joints, axis=0).T
+        np.negative(columns, out=columns)
+        for column, joint in enumerate(joints):          # + I[:, S] (a few entries: plain indexing)
+            columns[joint, column] += 1.0
+        return columns
 
     def solve(self, rate, reach=math.inf, counted=None):
         """(J1 D)^# r in scaled coordinates, and the damping nu it took (0: the exact inverse).
@@ -135,21 +154,24 @@ def split_task(Hs, rank_tolerance=1e-6, conditioning=1e-1):
     """``TaskSplit`` of H D (l x n): one eigendecomposition of the smaller Gram matrix."""
     l, n = Hs.shape
     left = l < n
-    gram = Hs @ Hs.T if left else Hs.T @ Hs
-    if not math.isfinite(_add(_add(gram))):
+    squares, vectors = _eigh(Hs @ Hs.T if left else Hs.T @ Hs)     # ascending
+    values = squares.tolist()
+    top = values[-1]
+    if not math.isfinite(sum(values)):                    # NaN or inf in H reach the diagonal of its Gram
         raise ServoError("H contains NaN or infinite values")
-    squares, vectors = _eigh(gram)                        # ascending
-    top = float(squares[-1])
     if top < 1e-24:
         raise ServoError("the task does not depend on the chain's joints (H is zero): "
                          "nothing the chain does changes what the eye sees")
-    size = squares.size
+    size = len(values)
     cut = rank_tolerance * rank_tolerance * top
-    m = size if squares[0] > cut else int(np.count_nonzero(squares > cut))
-    m = min(m, l, n)                                      # at most l independent rows
-    kept = squares[size - m:]
-    weak = int(np.count_nonzero(kept < conditioning * conditioning * top)) if kept[0] < conditioning * conditioning * top else 0
-    basis = vectors[:, size - m:]
-    if left:
-        return TaskSplit(Hs, math.sqrt(top), m, weak, True, basis, kept)
-    return TaskSplit(Hs, math.sqrt(top), m, weak, False, basis, kept, vectors[:, :n - m])
+    first = 0
+    while values[first] <= cut:                           # ascending: the rank is what lies above the cut
+        first += 1
+    weak_cut = conditioning * conditioning * top
+    weak = 0
+    while values[first + weak] < weak_cut:
+        weak += 1
+    m = size - first
+    basis = vectors[:, first:] if first else vectors
+    kept = squares[first:] if first else squares
+    return TaskSplit(Hs, math.sqrt(top), m, weak, left, basis, kept)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from addon.servo import JointLimits, ServoSettings, joint_limit_cost, servo_step
-from addon.servo.limits import braking_weight, redundancy_velocity
+from addon.servo.limits import braking_weight
 from campaign import run_campaign, summarize
 
 TRIALS = int(os.environ.get("EYE_SERVO_TRIALS", "10000"))

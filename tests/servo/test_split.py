@@ -17,7 +17,7 @@ def _matrix(rng, singular, n):
     return U @ np.diag(singular) @ V[:, :l].T
 
 
-def test_a_well_conditioned_task_is_inverted_exactly_and_its_kernel_is_exact():
+def test_a_well_conditioned_task_is_inverted_exactly_and_its_null_space_projector_is_exact():
     rng = np.random.default_rng(1)
     for _ in range(50):
         H = _matrix(rng, rng.uniform(0.5, 3.0, 6), 9)
@@ -26,10 +26,15 @@ def test_a_well_conditioned_task_is_inverted_exactly_and_its_kernel_is_exact():
         velocity, nu = split.solve(rate, reach=np.inf)
         assert split.rank == 6 and split.weak == 0 and nu == 0.0
         np.testing.assert_allclose(velocity, np.linalg.pinv(H) @ rate, rtol=1e-9, atol=1e-12)
-        E = split.kernel
-        assert E.shape == (9, 3)
-        np.testing.assert_allclose(E.T @ E, np.eye(3), atol=1e-12)
-        assert np.abs(H @ E).max() < 1e-12                     # eq. 1: the null space never moves the task
+        assert split.kernel_size == 3
+        P = split.kernel_columns(list(range(9)))               # the whole projector, column by column
+        E = np.linalg.svd(H)[2][6:].T                          # a basis of Ker H from numpy's SVD
+        np.testing.assert_allclose(P, E @ E.T, atol=1e-12)     # the same projector
+        z = rng.normal(size=9)
+        np.testing.assert_allclose(split.project(z), P @ z, atol=1e-12)
+        assert np.abs(H @ P).max() < 1e-12                     # eq. 1: the null space never moves the task
+        joints = [1, 4, 7]                                     # the columns the limit schemes use
+        np.testing.assert_allclose(split.kernel_columns(joints), P[:, joints], atol=1e-15)
 
 
 def test_a_weak_direction_is_exact_while_its_step_is_small_and_bounded_beyond():

@@ -31,24 +31,27 @@ class Ellipse:
     def __init__(self, centre, shape_matrix):
         self.centre = np.asarray(centre, dtype=float)
         self.shape_matrix = np.asarray(shape_matrix, dtype=float)
-        # Second moments of the filled ellipse over its area: S^-1 / 4.
-        self.covariance = np.linalg.inv(self.shape_matrix) / 4.0
-        self.area = np.pi / np.sqrt(np.linalg.det(self.shape_matrix))
+        # Second moments of the filled ellipse over its area: S^-1 / 4 (2 x 2: in closed form, no LAPACK)
+        (a, b), (c, d) = self.shape_matrix.tolist()
+        determinant = a * d - b * c
+        if not determinant > 0.0:
+            raise ValueError("the shape matrix of an ellipse must be positive definite")
+        self.covariance = np.array([[d, -b], [-c, a]]) / (4.0 * determinant)
+        self.area = np.pi / np.sqrt(determinant)
 
     @classmethod
     def from_conic(cls, conic):
         """The ellipse d^T M d >= 0, d = (x, y, 1), M symmetric 3x3 (inside positive)."""
-        Q = conic[:2, :2]
-        b = conic[:2, 2]
-        try:
-            centre = -np.linalg.solve(Q, b)
-        except np.linalg.LinAlgError:
-            raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)") from None
-        value_at_centre = conic[2, 2] + b @ centre
-        if value_at_centre <= 0.0:
+        (qxx, qxy, bx), (qyx, qyy, by), (_, _, c) = np.asarray(conic, dtype=float).tolist()
+        determinant = qxx * qyy - qxy * qyx            # 2 x 2 in closed form (no LAPACK call a frame)
+        if determinant == 0.0 or not np.isfinite(determinant):
             raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)")
-        S = -Q / value_at_centre
-        if S[0, 0] <= 0.0 or np.linalg.det(S) <= 0.0:
+        centre = np.array([-(qyy * bx - qxy * by) / determinant, -(qxx * by - qyx * bx) / determinant])
+        value_at_centre = c + bx * centre[0] + by * centre[1]
+        if not value_at_centre > 0.0:
+            raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)")
+        S = -np.array([[qxx, qxy], [qyx, qyy]]) / value_at_centre
+        if S[0, 0] <= 0.0 or S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0] <= 0.0:
             raise ServoError("the outline in the image is not an ellipse (the target is not entirely in front of the eye)")
         return cls(centre, S)
 
