@@ -46,9 +46,9 @@ class TaskSplit:
     Ker (J1 D) through the projector P = I - V V^T (V: the m right singular vectors, made when first
     asked for): ``project(z)`` = P z, ``kernel_columns(S)`` = P[:, S], ``kernel_size`` = n - m."""
 
-    __slots__ = ("Hs", "top", "rank", "weak", "kernel_size", "_left", "_basis", "_squares", "_sigmas", "_rows")
+    __slots__ = ("Hs", "top", "rank", "weak", "kernel_size", "_left", "_basis", "_squares", "_values", "_sigmas", "_rows")
 
-    def __init__(self, Hs, top, rank, weak, left, basis, squares):
+    def __init__(self, Hs, top, rank, weak, left, basis, squares, values):
         self.Hs = Hs
         self.top = top
         self.rank = rank
@@ -57,6 +57,7 @@ class TaskSplit:
         self._left = left              # basis: U_m (l x m) when True, else V_m (n x m)
         self._basis = basis
         self._squares = squares        # sigma^2 of the m directions, ascending
+        self._values = values          # the same as a list
         self._sigmas = None
         self._rows = None if left else basis
 
@@ -97,57 +98,62 @@ class TaskSplit:
         directions, Levenberg-Marquardt on the weak directions only).
         """
         basis, squares, weak = self._basis, self._squares, self.weak
-        if self._left:
-            coefficients = rate @ basis                     # U^T r
-            nu = 0.0
-            if weak:
-                sigmas = self._sigmas
-                if sigmas is None:
-                    sigmas = self._sigmas = np.sqrt(squares)
-                share = None
-                if counted is not None:                     # |counted * v_i|, v_i = (H D)^T u_i / sigma_i
-                    directions = (self.Hs.T @ basis[:, :weak]) / sigmas[:weak]
-                    share = np.sqrt(((counted[:, None] * directions) ** 2).sum(axis=0))
-                nu, damping = _trust_damping(coefficients[:weak] * sigmas[:weak], squares[:weak], reach, share)
-                if nu:
-                    squares = squares.copy()
-                    squares[:weak] += damping
-            return self.Hs.T @ (basis @ (coefficients / squares)), nu
-        projected = (self.Hs.T @ rate) @ basis              # V^T (H D)^T r = sigma U^T r
+        left = self._left
+        coefficients = rate @ basis if left else (self.Hs.T @ rate) @ basis    # U^T r, or V^T (H D)^T r
         nu = 0.0
-        if weak:
-            share = None if counted is None else np.sqrt(((counted[:, None] * basis[:, :weak]) ** 2).sum(axis=0))
-            nu, damping = _trust_damping(projected[:weak], squares[:weak], reach, share)
+        if weak:                                            # a few weak directions: plain arithmetic
+            values = self._values
+            c = coefficients.tolist()
+            if left:                                        # h_i = sigma_i u_i^T r
+                h = [c[i] * math.sqrt(values[i]) for i in range(weak)]
+            else:
+                h = c[:weak]
+            share = None
+            if counted is not None:                         # |counted * v_i|, v_i = (H D)^T u_i / sigma_i
+                directions = self.row_basis[:, :weak]
+                share = np.sqrt(((counted[:, None] * directions) ** 2).sum(axis=0)).tolist()
+            nu, damping = _trust_damping(h, values[:weak], reach, share)
             if nu:
-                squares = squares.copy()
-                squares[:weak] += damping
-        return basis @ (projected / squares), nu
+                y = [ci / (vi + di) for ci, vi, di in zip(c, values, damping)] + \
+                    [ci / vi for ci, vi in zip(c[weak:], values[weak:])]
+                solved = basis @ np.array(y)
+                return (self.Hs.T @ solved if left else solved), nu
+        solved = basis @ (coefficients / squares)
+        return (self.Hs.T @ solved if left else solved), nu
 
 
 def _trust_damping(h, squares, reach, share=None):
     """(nu, nu t^2): the smallest nu >= 0 with |t h / (squares + nu t^2)| <= reach, t = ``share``
-    (None: all 1), by Newton on 1/|.| (Hebden's iteration), and the damping it adds to each square."""
-    h, squares = h.tolist(), squares.tolist()              # a few values: plain arithmetic
-    t2 = [1.0] * len(h) if share is None else [t * t for t in share.tolist()]
-    size = math.sqrt(sum(w * (a / b) ** 2 for a, b, w in zip(h, squares, t2)))
-    if size <= reach:
+    (None: all 1), by Newton on 1/|.| (Hebden's iteration), and the damping it adds to each square.
+
+    ``h``, ``squares``, ``share``: lists (a few weak directions: plain arithmetic, one pass an iteration).
+    """
+    t2 = [1.0] * len(h) if share is None else [t * t for t in share]
+    a2 = [x * x * w for x, w in zip(h, t2)]               # (t h)^2
+    reach2 = reach * reach
+    if sum(a / (b * b) for a, b in zip(a2, squares)) <= reach2:
         return 0.0, 0.0
     if len(h) == 1:                                        # one weak direction: |t h| / (s + nu t^2) = reach
         w = t2[0]
-        nu = (math.sqrt(w) * abs(h[0]) / reach - squares[0]) / w
-        return nu, np.array([nu * w])
+        nu = (math.sqrt(a2[0]) / reach - squares[0]) / w
+        return nu, [nu * w]
     # each direction alone would need nu_i = (t |h| / reach - s) / t^2; the largest is a lower bound of
     # nu (the whole is longer than any part), where the iteration (monotone from below) may start
-    nu = max(0.0, max((math.sqrt(w) * abs(a) / reach - b) / w for a, b, w in zip(h, squares, t2) if w > 0.0))
+    nu = max(0.0, max((math.sqrt(a) / reach - b) / w for a, b, w in zip(a2, squares, t2) if w > 0.0))
+    limit = reach * (1.0 + 1e-6)
     for _ in range(30):
-        inverse = [w / (b + nu * w) for b, w in zip(squares, t2)]          # t^2 / (s + nu t^2)
-        part2 = [a * a * i / (b + nu * w) for a, i, b, w in zip(h, inverse, squares, t2)]   # (t y)^2
-        size = math.sqrt(sum(part2))
-        if size <= reach * (1.0 + 1e-6):
+        size2 = slope = 0.0
+        for a, b, w in zip(a2, squares, t2):
+            d = b + nu * w
+            part = a / (d * d)                             # (t y_i)^2
+            size2 += part
+            slope += part * w / d
+        size = math.sqrt(size2)
+        if size <= limit:
             break
-        slope = sum(p * i for p, i in zip(part2, inverse)) / size          # -d|t y|/dnu
-        nu += (size - reach) / slope * (size / reach)      # Newton on 1/|t y(nu)|: converges from below
-    return nu, np.array([nu * w for w in t2])
+        # -d|t y|/dnu = slope / size; Newton on 1/|t y(nu)| converges from below
+        nu += (size - reach) * size * size / (slope * reach)
+    return nu, [nu * w for w in t2]
 
 
 def split_task(Hs, rank_tolerance=1e-6, conditioning=1e-1):
@@ -174,4 +180,4 @@ def split_task(Hs, rank_tolerance=1e-6, conditioning=1e-1):
     m = size - first
     basis = vectors[:, first:] if first else vectors
     kept = squares[first:] if first else squares
-    return TaskSplit(Hs, math.sqrt(top), m, weak, left, basis, kept)
+    return TaskSplit(Hs, math.sqrt(top), m, weak, left, basis, kept, values[first:] if first else values)
