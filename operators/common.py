@@ -1,5 +1,7 @@
 """What the operators share: finding the active rig, the usual operator on it."""
 
+from ..addon.rig.chain import linked_reason
+
 
 def active_armature(context):
     """The active object if it is an armature, else None."""
@@ -8,8 +10,13 @@ def active_armature(context):
 
 
 def armature_poll(cls, context):
-    if active_armature(context) is None:
+    armature = active_armature(context)
+    if armature is None:
         cls.poll_message_set("Select an armature first (make it the active object)")
+        return False
+    reason = linked_reason(armature)
+    if reason:
+        cls.poll_message_set(reason[0].upper() + reason[1:])
         return False
     return True
 

@@ -5,7 +5,7 @@ import numpy as np
 
 import bpy
 
-from ..addon.rig.chain import build_chain
+from ..addon.rig.chain import build_chain, linked_reason
 from ..addon.rig.errors import RigError
 from ..addon.rig.pose import ChainState
 from .base import EyeServoPanel
@@ -85,9 +85,10 @@ class EYE_SERVO_PT_status(EyeServoPanel, bpy.types.Panel):
                 pass
         layout.label(text="Near a limit: " + (", ".join(near) if near else "none"),
                      icon="ERROR" if near else "CHECKMARK")
-        if settings.status:
+        message = linked_reason(armature) or settings.status      # a linked rig cannot store its status
+        if message:
             box = layout.box()
-            for number, line in enumerate(_wrap(settings.status, 40)):
+            for number, line in enumerate(_wrap(message, 40)):
                 box.label(text=line, icon="ERROR" if number == 0 else "BLANK1")
 
 

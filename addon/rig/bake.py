@@ -27,6 +27,7 @@ from .errors import RigError
 from .keys import remove_keys, replace_channel_keys, replace_keys
 from .layer import key_totals, layer_keys_target, remove_layer_keys
 from .live import ERROR_PROPERTY, baking, write_error_properties
+from .paths import bone_path, property_path
 from .pose import channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
 from .trajectory import CHECK_TOLERANCE, Trajectory, foreign_frame_handlers
@@ -272,7 +273,7 @@ class Bake:
             return
         self.perception.save()
         self.armature[ACTIVE_PROPERTY] = int(self.active_rows[-1])
-        replace_keys(target, f'["{ACTIVE_PROPERTY}"]', 0, frames, np.array(self.active_rows, dtype=float),
+        replace_keys(target, property_path(ACTIVE_PROPERTY), 0, frames, np.array(self.active_rows, dtype=float),
                      group_name="Eye Servo error", interpolation="CONSTANT")
 
     def _unmute_layer(self):
@@ -320,14 +321,14 @@ def clear_baked_keys(armature, frame_start, frame_end):
     removed = 0
     paths = []
     for name, mode in zip(chain.bones, chain.rotation_modes):
-        path = f'pose.bones["{name}"].{rotation_data_path(mode)}'
+        path = bone_path(name, rotation_data_path(mode))
         paths.append(path)
         for index in range(4 if mode in ("QUATERNION", "AXIS_ANGLE") else 3):
             removed += remove_keys(armature, path, index, frame_start, frame_end)
-        paths.append(f'pose.bones["{name}"].location')
+        paths.append(bone_path(name, "location"))
         for index in range(3):
-            removed += remove_keys(armature, f'pose.bones["{name}"].location', index, frame_start, frame_end)
-    properties = [f'["{k}"]' for k in armature.keys() if k.startswith(ERROR_PROPERTY) or k == ACTIVE_PROPERTY]
+            removed += remove_keys(armature, bone_path(name, "location"), index, frame_start, frame_end)
+    properties = [property_path(k) for k in armature.keys() if k.startswith(ERROR_PROPERTY) or k == ACTIVE_PROPERTY]
     for prop in properties:
         removed += remove_keys(armature, prop, 0, frame_start, frame_end)
     removed += remove_layer_keys(armature, paths + properties, frame_start, frame_end)
@@ -338,5 +339,5 @@ def clear_baked_keys(armature, frame_start, frame_end):
     for name in walk_bones(armature, legs):
         mode = armature.pose.bones[name].rotation_mode
         for index in range(4 if mode in ("QUATERNION", "AXIS_ANGLE") else 3):
-            removed += remove_keys(armature, f'pose.bones["{name}"].{rotation_data_path(mode)}', index, frame_start, frame_end)
+            removed += remove_keys(armature, bone_path(name, rotation_data_path(mode)), index, frame_start, frame_end)
     return removed

@@ -223,10 +223,36 @@ def check_even_scale(chain, armature, camera):
                        "unevenly scaled parent): give the eye bone and the camera the same scale on every axis")
 
 
+def linked_reason(armature):
+    """Why the servo may not change ``armature`` here (linked data), or None.
+
+    A rig linked from a library (not overridden) cannot keep a pose or keys: they are lost when
+    the file is saved and reopened. A library override can, once it is editable, and so can its
+    action unless that is linked too.
+    """
+    library = getattr(armature, "library", None)
+    if library is not None:
+        return (f"'{armature.name}' is linked from the library '{library.filepath}', so its pose and keys "
+                "would be lost on reload: make a library override (Object > Library Override > Make) and "
+                "servo the override")
+    if getattr(armature, "override_library", None) is not None and not getattr(armature, "is_editable", True):
+        return (f"'{armature.name}' is a library override that is not editable: make it editable "
+                "(Object > Library Override > Make Editable)")
+    animation = armature.animation_data
+    action = animation.action if animation is not None else None
+    if action is not None and action.library is not None:
+        return (f"the action '{action.name}' of '{armature.name}' is linked from the library "
+                f"'{action.library.filepath}', so keys cannot be written into it: make it local first")
+    return None
+
+
 def build_chain(armature, settings):
     """The chain of ``armature`` described by its Eye Servo settings (checked; RigError on bad input)."""
     if armature is None or armature.type != "ARMATURE":
         raise RigError("the active object is not an armature")
+    reason = linked_reason(armature)
+    if reason:
+        raise RigError(reason)
     camera = settings.camera
     if camera is None:
         raise RigError(f"'{armature.name}' has no eye camera: run Set Up Eye on its eye bone")

@@ -68,6 +68,7 @@ import bpy
 
 from .errors import RigError
 from .keys import channel_key_state, fcurves_of, read_keys, remove_keys, replace_keys
+from .paths import bone_of
 
 TRACK_NAME = "Eye Servo Gaze"
 ACTION_SUFFIX = " Gaze"
@@ -128,12 +129,6 @@ def _kind(mode):
 def channel_width(mode):
     """How many values a channel of this mode has (4 for quaternion and axis-angle, else 3)."""
     return 4 if _kind(mode) in ("QUATERNION", "AXIS_ANGLE") else 3
-
-
-def _bone_of(data_path):
-    if data_path.startswith('pose.bones["'):
-        return data_path[len('pose.bones["'):].split('"]', 1)[0]
-    return None
 
 
 def _blocks(modes, columns):
@@ -740,7 +735,7 @@ def write_layer_keys(armature, data_paths, frames, values, group_names=None,
     widths, values = _columns(data_paths, values, frames)
     layer = gaze_layer(armature, create=True, blend=blend, data_paths=data_paths)
     target = _ActionTarget(layer.action, layer.slot)
-    names = list(group_names) if group_names is not None else [_bone_of(p) for p in data_paths]
+    names = list(group_names) if group_names is not None else [bone_of(p) for p in data_paths]
     column = 0
     for path, width, group in zip(data_paths, widths, names):
         for index in range(width):

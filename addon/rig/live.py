@@ -15,6 +15,7 @@ import numpy as np
 
 from .errors import RigError
 from .keys import replace_channel_keys, replace_keys
+from .paths import property_path
 from .session import RigSession, frame_time_step
 
 ERROR_PROPERTY = "eye_servo_error"
@@ -79,17 +80,17 @@ def write_error_properties(target, frames, errors, labels, owner=None):
     errors = np.atleast_2d(errors)
     norms = np.linalg.norm(errors, axis=1)
     owner[ERROR_PROPERTY] = float(norms[-1])
-    channels = [(f'["{ERROR_PROPERTY}"]', 0, norms, "Eye Servo error")]
+    channels = [(property_path(ERROR_PROPERTY), 0, norms, "Eye Servo error")]
     for row, label in enumerate(labels):
         name = f"{ERROR_PROPERTY}_{row}_{label}"
         owner[name] = float(errors[-1, row])
-        channels.append((f'["{name}"]', 0, errors[:, row], "Eye Servo error"))
+        channels.append((property_path(name), 0, errors[:, row], "Eye Servo error"))
     replace_channel_keys(target, channels, frames)
 
 
 def _report(armature, message):
     settings = armature.eye_servo
-    if settings.status != message:
+    if settings.status != message and getattr(armature, "is_editable", True):   # (linked: printed only)
         settings.status = message
     if message and _reported.get(armature.name) != message:
         print(f"Eye Servo: {armature.name}: {message}")

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from mathutils import Euler, Matrix, Quaternion
 
+from .paths import bone_path
+
 
 
 def rotation_matrix_of(pose_bone):
@@ -112,10 +114,10 @@ def channel_table(chain, eulers, locations, prior):
                 previous = channel_values(Euler(row, order).to_matrix(), mode, previous)
                 rows.append(previous)
             values = np.array(rows)
-        paths.append(f'pose.bones["{name}"].{rotation_data_path(mode)}')
+        paths.append(bone_path(name, rotation_data_path(mode)))
         columns.append(values)
     if len(chain.dofs) and any(d.kind == "LOCATION" for d in chain.dofs):
-        paths.append(f'pose.bones["{chain.bones[0]}"].location')
+        paths.append(bone_path(chain.bones[0], "location"))
         columns.append(np.asarray(locations, dtype=float))
     return paths, columns
 
@@ -205,9 +207,9 @@ class ChainState:
                 values = tuple(self.euler[index])
             else:
                 values = channel_values(Euler(self.euler[index], chain.orders[index]).to_matrix(), mode, prior)
-            out.append((f'pose.bones["{name}"].{path}', values))
+            out.append((bone_path(name, path), values))
         if len(self._location_axes):
-            out.append((f'pose.bones["{chain.bones[0]}"].location', tuple(self.location)))
+            out.append((bone_path(chain.bones[0], "location"), tuple(self.location)))
         return out
 
     def write(self):

@@ -20,6 +20,7 @@ from .errors import RigError
 from .keys import fcurves_of
 from .kinematics import ChainModel, chain_jacobian
 from .layer import track_channels
+from .paths import bone_path
 from .pose import ChainState
 from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
 from .trajectory import TRANSFORM_PATHS, animation_reason, unsupported
@@ -168,7 +169,7 @@ class RigSession:
         if any(path in TRANSFORM_PATHS for path in animated):
             return f"the armature '{armature.name}' is animated"
         for name in ancestors:
-            if any(path.startswith(f'pose.bones["{name}"]') for path in animated):
+            if any(path.startswith(bone_path(name)) for path in animated):
                 return f"bone '{name}', a parent of the chain, is animated"
             if any(not c.mute for c in armature.pose.bones[name].constraints):
                 return f"bone '{name}', a parent of the chain, has constraints"
@@ -199,7 +200,7 @@ class RigSession:
         moves_root = any(d.kind == "LOCATION" for d in self.chain.dofs)
         for index, name in enumerate(self.chain.bones):
             for channel in ("location", "scale"):
-                if f'pose.bones["{name}"].{channel}' in animated and not (channel == "location" and index == 0 and moves_root):
+                if bone_path(name, channel) in animated and not (channel == "location" and index == 0 and moves_root):
                     return f"the {channel} of bone '{name}' is animated"     # the model keeps them fixed
         return None
 

@@ -23,6 +23,7 @@ from ..gait import plan_feet, two_bone_knee
 from .errors import RigError
 from .keys import replace_keys
 from .kinematics import affine_inverse
+from .paths import bone_path
 from .pose import channel_values, rotation_data_path
 
 LEG_PROPERTIES = ("thigh_left", "shin_left", "thigh_right", "shin_right")
@@ -123,7 +124,7 @@ def user_leg_keys(armature, settings, frame_start, frame_end):
     for name in walk_bones(armature, legs):
         for path in ("rotation_quaternion", "rotation_euler", "rotation_axis_angle"):
             for index in range(4):
-                fcurve = find_fcurve(armature, f'pose.bones["{name}"].{path}', index)
+                fcurve = find_fcurve(armature, bone_path(name, path), index)
                 for point in fcurve.keyframe_points if fcurve is not None else ():
                     if frame_start - 1e-3 <= point.co[0] <= frame_end + 1e-3 and point.type != "GENERATED":
                         return f"'{name}' at frame {point.co[0]:g}"
@@ -207,7 +208,7 @@ def step_feet(scene, armature, frames, step_length=None, lift=0.05):
                 rows[name].append(previous[name])
         for name, values in rows.items():
             mode = pose[name].rotation_mode
-            path = f'pose.bones["{name}"].{rotation_data_path(mode)}'
+            path = bone_path(name, rotation_data_path(mode))
             values = np.array(values)
             for index in range(values.shape[1]):
                 replace_keys(armature, path, index, frames, values[:, index], group_name=name)
