@@ -70,10 +70,16 @@ clean:
 # with a virtual screen (a headless render needs EGL otherwise, which that root lacks).
 # HOME and the Blender user folder are a fresh folder under /tmp, removed afterwards.
 # PYTEST_ARGS (optional) replaces the default `-q tests`; EYE_SERVO_TRIALS sizes the campaign.
-BLENDER ?= ../shared/tools/real-blender --xvfb
+# Without BLENDER given: real-blender when this clone sits in its layout, else a `blender` on the PATH
+# (the GUI test then needs a display: run it under xvfb-run), else a clear error.
+BLENDER ?= $(shell if [ -x ../shared/tools/real-blender ]; then echo "../shared/tools/real-blender --xvfb"; \
+	elif command -v blender >/dev/null 2>&1; then command -v blender; fi)
+NO_BLENDER = echo "make: no Blender found: neither ../shared/tools/real-blender (this repository's layout) nor \
+	'blender' on the PATH. Install Blender 4.2 or later, or give one: make $@ BLENDER=/path/to/blender" >&2; exit 2
 EYE_SERVO_TRIALS ?= 10000
 
 test-blender: mocap
+	@if [ -z "$(BLENDER)" ]; then $(NO_BLENDER); fi
 	home=$$(mktemp -d /tmp/eye-servo-blender.XXXXXX) && \
 	REAL_BLENDER_BIND="$$REAL_BLENDER_BIND:/usr/share/assimp" \
 	HOME=$$home BLENDER_USER_RESOURCES=$$home/blender EYE_SERVO_TRIALS=$(EYE_SERVO_TRIALS) \
@@ -89,4 +95,5 @@ test-blender: mocap
 # then `gui: N passed, M failed`; non-zero on any failure or a hang (GUI_TIMEOUT, default 240 s).
 .PHONY: test-gui
 test-gui: build
+	@if [ -z "$(BLENDER)" ]; then $(NO_BLENDER); fi
 	BLENDER="$(BLENDER)" tests/gui/run_gui.sh

@@ -1,4 +1,9 @@
-"""The frame-change and file-load handlers (registered by the add-on, removed on unregister)."""
+"""The frame-change, render and file-load handlers (registered by the add-on, removed on unregister).
+
+Rendering never changes the scene: from a render's start (``render_init``) to its end
+(``render_complete`` or ``render_cancel``) the live servo stays off, whether the render is a job
+of the window (``is_job_running``) or a script's ``render.render(animation=True)``, which is not.
+"""
 
 import bpy
 from bpy.app.handlers import persistent
@@ -6,13 +11,14 @@ from bpy.app.handlers import persistent
 from .rig import live
 
 _busy = False
+_rendering = False
 
 
 @persistent
 def eye_servo_frame_change(scene, depsgraph=None):
     """frame_change_post: servo the live rigs; never raises, never recurses, skips render jobs."""
     global _busy
-    if _busy:
+    if _busy or _rendering:
         return
     try:
         if bpy.app.is_job_running("RENDER"):
@@ -26,24 +32,48 @@ def eye_servo_frame_change(scene, depsgraph=None):
         print(f"Eye Servo: frame handler: {type(exc).__name__}: {exc}")
     finally:
         _busy = False
+_rendering = False
+
+
+@persistent
+def eye_servo_render_started(*_args):
+    """render_init (and render_pre): a render runs; the live servo stays off until it ends."""
+    global _rendering
+    _rendering = True
+
+
+@persistent
+def eye_servo_render_ended(*_args):
+    """render_complete, render_cancel: the render is over; the live servo may run again."""
+    global _rendering
+    _rendering = False
 
 
 @persistent
 def eye_servo_load_post(*_args):
     """load_post: forget the live rigs of the previous file."""
+    global _rendering
+    _rendering = False
     live.reset()
 
 
+def _handlers():
+    h = bpy.app.handlers
+    return ((h.frame_change_post, eye_servo_frame_change), (h.load_post, eye_servo_load_post),
+            (h.render_init, eye_servo_render_started), (h.render_pre, eye_servo_render_started),
+            (h.render_complete, eye_servo_render_ended), (h.render_cancel, eye_servo_render_ended))
+
+
 def register():
-    if eye_servo_frame_change not in bpy.app.handlers.frame_change_post:
-        bpy.app.handlers.frame_change_post.append(eye_servo_frame_change)
-    if eye_servo_load_post not in bpy.app.handlers.load_post:
-        bpy.app.handlers.load_post.append(eye_servo_load_post)
+    for handlers, function in _handlers():
+        if function not in handlers:
+            handlers.append(function)
 
 
 def unregister():
-    for handlers, function in ((bpy.app.handlers.frame_change_post, eye_servo_frame_change),
-                               (bpy.app.handlers.load_post, eye_servo_load_post)):
+    global _rendering
+    for handlers, function in _handlers():
         while function in handlers:
             handlers.remove(function)
+    _rendering = False
     live.reset()

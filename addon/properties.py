@@ -92,7 +92,8 @@ class EyeServoRig(bpy.types.PropertyGroup):
     root_bone: StringProperty(name="Root Bone", description="First bone of the servoed chain (e.g. the abdomen)")
     eye_bone: StringProperty(name="Eye Bone", description="Bone that carries the eye camera; last bone of the chain")
     gain: FloatProperty(name="Gain", default=3.0, min=0.01, soft_max=20.0, unit="NONE",
-                        description="How fast the image error decreases (lambda, per second): the error shrinks as exp(-gain * t)")
+                        description="How fast the image error decreases (lambda, per second): the error shrinks as exp(-gain * t). "
+                                    "A frame can do at most the whole error: above the frame rate the servo uses the frame rate")
     limit_method: EnumProperty(name="Joint Limits", items=LIMIT_METHODS, default="REDUNDANCY",
                                description="How joints are kept away from the limits of their Limit Rotation constraints")
     rho: FloatProperty(name="Zone", default=0.1, min=0.01, max=0.45, subtype="FACTOR",
@@ -128,7 +129,7 @@ class EyeServoRig(bpy.types.PropertyGroup):
     show_overlay: BoolProperty(name="Overlay", default=True,
                                description="Draw the desired (red) and current (green) features when looking through the eye camera")
     use_scene_range: BoolProperty(name="Scene Range", default=True,
-                                  description="Bake and clear over the scene's frame range")
+                                  description="Bake and clear over the scene's frame range (its preview range when that is on)")
     use_layer: BoolProperty(name="Layer Over Motion", default=False,
                             description="Bake the gaze as an NLA layer over the motion the rig already has (a walk, motion capture): "
                                         "its keys stay untouched, and muting the 'Eye Servo Gaze' track gives them back")

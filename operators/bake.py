@@ -10,6 +10,7 @@ import bpy
 
 from ..addon.rig.bake import Bake, clear_baked_keys
 from ..addon.rig.errors import RigError
+from ..addon.rig.session import gain_note
 from .common import active_armature, armature_poll
 
 #: Seconds between two progress lines of a bake in background mode (a shorter bake prints none).
@@ -17,10 +18,29 @@ PROGRESS_INTERVAL = 0.5
 
 
 def _range(operator, context):
+    """(start, end): the frames given to the operator, else the scene's range (its preview range when
+    that is on, as Blender's own tools do). Negative frames are frames like any other."""
     scene = context.scene
-    start = operator.frame_start if operator.frame_start >= 0 else scene.frame_start
-    end = operator.frame_end if operator.frame_end >= 0 else scene.frame_end
+    if scene.use_preview_range:
+        start, end = scene.frame_preview_start, scene.frame_preview_end
+    else:
+        start, end = scene.frame_start, scene.frame_end
+    properties = operator.properties
+    if properties.is_property_set("frame_start"):
+        start = operator.frame_start
+    if properties.is_property_set("frame_end"):
+        end = operator.frame_end
+    operator.frame_start, operator.frame_end = start, end        # what the redo panel shows
     return start, end
+
+
+def _frame_property(end, what):
+    """The Start or End property of Bake and Clear: not remembered between calls (SKIP_SAVE), so a
+    call without it always takes the scene's (or preview) range."""
+    word = "end" if end else "start"
+    return bpy.props.IntProperty(name=word.title(), default=250 if end else 1, options={"SKIP_SAVE"},
+                                 description=f"{'Last' if end else 'First'} frame to {what} "
+                                             f"(not given: the scene's {word}, or the preview range's when it is on)")
 
 
 class EYE_SERVO_OT_bake(bpy.types.Operator):
@@ -30,8 +50,8 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
     bl_label = "Bake Gaze"
     bl_options = {"REGISTER", "UNDO"}
 
-    frame_start: bpy.props.IntProperty(name="Start", default=-1, description="First frame (-1: the scene's start)")
-    frame_end: bpy.props.IntProperty(name="End", default=-1, description="Last frame (-1: the scene's end)")
+    frame_start: _frame_property(False, "bake")
+    frame_end: _frame_property(True, "bake")
 
     _bake = None
     _timer = None
@@ -65,7 +85,10 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
             bake.finish()
         except Exception as exc:
             return self._fail(context, exc)
-        active_armature(context).eye_servo.status = ""
+        note = gain_note(bake.session.law.gain, bake.dt)
+        active_armature(context).eye_servo.status = note
+        if note:
+            self.report({"WARNING"}, note[0].upper() + note[1:])
         how = "own kinematics" if bake.use_model else "depsgraph: " + bake.blocker
         if bake.trajectory is not None:
             how += ", targets from their F-Curves"
@@ -137,8 +160,8 @@ class EYE_SERVO_OT_clear(bpy.types.Operator):
     bl_label = "Clear Gaze Keys"
     bl_options = {"REGISTER", "UNDO"}
 
-    frame_start: bpy.props.IntProperty(name="Start", default=-1, description="First frame (-1: the scene's start)")
-    frame_end: bpy.props.IntProperty(name="End", default=-1, description="Last frame (-1: the scene's end)")
+    frame_start: _frame_property(False, "clear")
+    frame_end: _frame_property(True, "clear")
 
     @classmethod
     def poll(cls, context):

@@ -23,3 +23,15 @@ class EyeServoPanel:
             self.draw_rig(context, armature, armature.eye_servo)
         except Exception as exc:      # a panel must never raise, whatever the data
             self.layout.label(text=f"Cannot show this: {exc}", icon="ERROR")
+
+
+def wrap(text, width):
+    """``text`` cut into lines of at most about ``width`` characters (a panel label does not wrap)."""
+    words, lines, line = text.split(), [], ""
+    for word in words:
+        if len(line) + len(word) + 1 > width and line:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}".strip()
+    return lines + [line] if line else lines

@@ -2,7 +2,8 @@
 
 import bpy
 
-from .base import EyeServoPanel
+from ..addon.rig.session import frame_time_step, gain_note
+from .base import EyeServoPanel, wrap
 
 
 class EYE_SERVO_PT_control(EyeServoPanel, bpy.types.Panel):
@@ -16,6 +17,11 @@ class EYE_SERVO_PT_control(EyeServoPanel, bpy.types.Panel):
         layout.use_property_decorate = False
         col = layout.column()
         col.prop(settings, "gain")
+        note = gain_note(settings.gain, frame_time_step(context.scene))
+        if note:                                           # more than a frame can do: say what is used
+            box = col.box()
+            for number, line in enumerate(wrap(note[0].upper() + note[1:], 40)):
+                box.label(text=line, icon="ERROR" if number == 0 else "BLANK1")
         col.prop(settings, "limit_method")
         sub = col.column(align=True)
         sub.active = settings.limit_method != "NONE"
@@ -45,8 +51,12 @@ class EYE_SERVO_PT_bake(EyeServoPanel, bpy.types.Panel):
         scene = context.scene
         layout.prop(settings, "use_scene_range")
         if settings.use_scene_range:
-            start, end = scene.frame_start, scene.frame_end
-            layout.label(text=f"Frames {start} - {end}")
+            if scene.use_preview_range:
+                start, end = scene.frame_preview_start, scene.frame_preview_end
+                layout.label(text=f"Frames {start} - {end} (preview range)")
+            else:
+                start, end = scene.frame_start, scene.frame_end
+                layout.label(text=f"Frames {start} - {end}")
         else:
             row = layout.row(align=True)
             row.prop(settings, "bake_start")

@@ -8,7 +8,7 @@ import bpy
 from ..addon.rig.chain import build_chain, linked_reason
 from ..addon.rig.errors import RigError
 from ..addon.rig.pose import ChainState
-from .base import EyeServoPanel
+from .base import EyeServoPanel, wrap
 
 
 def limit_factor(q, lower, upper):
@@ -88,19 +88,8 @@ class EYE_SERVO_PT_status(EyeServoPanel, bpy.types.Panel):
         message = linked_reason(armature) or settings.status      # a linked rig cannot store its status
         if message:
             box = layout.box()
-            for number, line in enumerate(_wrap(message, 40)):
+            for number, line in enumerate(wrap(message, 40)):
                 box.label(text=line, icon="ERROR" if number == 0 else "BLANK1")
-
-
-def _wrap(text, width):
-    words, lines, line = text.split(), [], ""
-    for word in words:
-        if len(line) + len(word) + 1 > width and line:
-            lines.append(line)
-            line = word
-        else:
-            line = f"{line} {word}".strip()
-    return lines + [line] if line else lines
 
 
 CLASSES = (EYE_SERVO_PT_rig, EYE_SERVO_PT_chain, EYE_SERVO_PT_status)

@@ -13,6 +13,7 @@ where they are wanted (the largest over its points; a sphere's apparent size is 
 """
 
 import json
+import math
 
 import numpy as np
 
@@ -28,13 +29,31 @@ def params_of(behavior):
         raise RigError(f"passive perception: {exc}") from None
 
 
+STATE_RESET = "the stored passive-perception state could not be read, so it starts again from Idle"
+
+
 def read_state(behavior, count):
-    """The machine's state stored on the rig; a fresh one when none is stored or the targets changed."""
+    """(state, warning): the machine's state stored on the rig, or a fresh one when none is stored or
+    the targets changed (warning ""), or when what is stored cannot be a state of ``count`` targets
+    (damaged, edited by hand, nested too deep to read: ``STATE_RESET``). Never raises."""
+    text = behavior.state
+    if not text:
+        return PassiveState.initial(count), ""
     try:
-        state = PassiveState.from_dict(json.loads(behavior.state))
-    except (ValueError, TypeError, KeyError):
-        return PassiveState.initial(count)
-    return state if state.count == count else PassiveState.initial(count)
+        state = PassiveState.from_dict(json.loads(text))
+    except (ValueError, TypeError, KeyError, AttributeError, IndexError, RecursionError, MemoryError):
+        return PassiveState.initial(count), STATE_RESET
+    if state.count != count:                               # another set of targets: start afresh
+        return PassiveState.initial(count), ""
+    if not _plausible(state, count):
+        return PassiveState.initial(count), STATE_RESET
+    return state, ""
+
+
+def _plausible(state, count):
+    """True when a state read back could have been written by the machine for ``count`` targets (the
+    state checks its modes, stack and lengths itself; its clocks must be finite times)."""
+    return state.count == count and 0.0 <= state.timer < math.inf and all(0.0 <= a < math.inf for a in state.away)
 
 
 def write_state(behavior, state, active):
@@ -83,7 +102,10 @@ class Perception:
         self.count = len(settings.targets)
         self.intrinsics = intrinsics
         self.dt = dt
-        self.state = PassiveState.initial(self.count) if fresh else read_state(self.behavior, self.count)
+        if fresh:
+            self.state, self.warning = PassiveState.initial(self.count), ""
+        else:
+            self.state, self.warning = read_state(self.behavior, self.count)   # warning: "" or STATE_RESET
         self.active = None
         self.errors = [None] * self.count        # the last step's error per target (view fractions)
         self.history = []

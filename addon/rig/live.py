@@ -16,7 +16,7 @@ import numpy as np
 from .errors import RigError
 from .keys import replace_channel_keys, replace_keys
 from .paths import property_path
-from .session import RigSession, frame_time_step
+from .session import RigSession, frame_time_step, gain_note
 
 ERROR_PROPERTY = "eye_servo_error"
 
@@ -98,7 +98,7 @@ def _report(armature, message):
 
 
 def servo_live_rig(armature, scene, depsgraph):
-    """One handler call for one live rig (raises RigError on bad input)."""
+    """One handler call for one live rig (raises RigError on bad input): what the Status should say."""
     settings = armature.eye_servo
     key = armature.as_pointer()
     frame = scene.frame_current
@@ -115,8 +115,12 @@ def servo_live_rig(armature, scene, depsgraph):
             if frame == scene.frame_start:
                 reset_behavior(settings.behavior)      # back to the start: the behaviour starts afresh
             entry.perception = Perception(settings, session.intrinsics, frame_time_step(scene))
+            if entry.perception.warning:                  # damaged stored state: reset, and say so
+                from .behavior import reset as reset_behavior
+                reset_behavior(settings.behavior)
+                print(f"Eye Servo: {armature.name}: {entry.perception.warning}")
         settings.error_norm = float(np.linalg.norm(outcome.error))
-        return
+        return _notes(entry, frame_time_step(scene))
     session = entry.session
     use_model = entry.use_model
     dt = frame_time_step(scene)
@@ -133,6 +137,13 @@ def servo_live_rig(armature, scene, depsgraph):
     settings.error_norm = float(np.linalg.norm(error))
     if settings.record:
         entry.previous_channels = key_frame(armature, entry.state, frame, error, labels, entry.previous_channels)
+    return _notes(entry, dt)
+
+
+def _notes(entry, dt):
+    """What the Status says while a rig plays: a bounded gain, a passive state that had to be reset."""
+    notes = (entry.perception.warning if entry.perception is not None else "", gain_note(entry.session.law.gain, dt))
+    return "; ".join(note for note in notes if note)
 
 
 def on_frame_change(scene, depsgraph):
@@ -142,8 +153,7 @@ def on_frame_change(scene, depsgraph):
         if settings is None or not settings.live or armature.as_pointer() in baking:
             continue
         try:
-            servo_live_rig(armature, scene, depsgraph)
-            _report(armature, "")
+            _report(armature, servo_live_rig(armature, scene, depsgraph))
         except RigError as exc:
             _rigs.pop(armature.as_pointer(), None)
             _report(armature, str(exc))

@@ -13,13 +13,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, servo_step
+from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
 from .chain import build_chain, check_even_scale
 from .errors import RigError
 from .keys import fcurves_of
 from .kinematics import ChainModel, chain_jacobian
 from .layer import track_channels
+from .numbers import check_settings
 from .paths import bone_path
 from .pose import ChainState
 from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
@@ -39,6 +40,16 @@ def frame_time_step(scene):
     """Seconds per frame step of the scene (frame_step / fps)."""
     fps = scene.render.fps / scene.render.fps_base
     return max(1, scene.frame_step) / fps
+
+
+def gain_note(gain, dt):
+    """What the Status says when ``gain`` is more than a frame of ``dt`` seconds can do ("" otherwise):
+    the law then uses 1 / dt (``servo.law.MAX_GAIN_STEP``)."""
+    used = effective_gain(gain, dt)
+    if used >= gain:
+        return ""
+    return (f"the gain {gain:g}/s is more than one frame can do at {1.0 / dt:g} frames a second: "
+            f"the servo uses {used:g}/s (a higher gain would overshoot and oscillate)")
 
 
 def evaluated_chain(chain, depsgraph):
@@ -126,10 +137,14 @@ class RigSession:
         self.scene = scene
         self.settings = settings
         self.chain = build_chain(armature, settings)
+        check_settings(settings)
         self.limits = JointLimits.make(self.chain.lower, self.chain.upper, self.chain.max_velocity)
         if settings.rho1 >= settings.rho:
             raise RigError(f"the stop zone ({settings.rho1:.2f}) must be narrower than the zone ({settings.rho:.2f})")
-        self.law = ServoSettings(gain=settings.gain, method=settings.limit_method, rho=settings.rho, rho1=settings.rho1)
+        try:
+            self.law = ServoSettings(gain=settings.gain, method=settings.limit_method, rho=settings.rho, rho1=settings.rho1)
+        except ServoError as exc:
+            raise RigError(str(exc)) from None
         self.intrinsics = intrinsics_of(self.chain.camera, scene)
         self.motion = TargetMotion() if settings.feedforward else None
         self.spheres = SphereCache()

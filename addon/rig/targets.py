@@ -12,6 +12,7 @@ import numpy as np
 
 from ..servo import Intrinsics, ServoError, point_to_point, polygon_to_polygon, sphere_to_circle, sphere_to_point, stack_tasks
 from .errors import RigError
+from .numbers import check_position
 
 
 def intrinsics_of(camera, scene):
@@ -151,6 +152,7 @@ class TargetReader:
             worlds = np.asarray(worlds_of(obj), dtype=float)
             rotation, origin = worlds[:, :3, :3], worlds[:, :3, 3]
             points = origin[:, None, :] if local is None else local @ rotation.transpose(0, 2, 1) + origin[:, None, :]
+            check_position(points, template.label)
             radii = np.full(len(worlds), template.radius)
             if local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
                 radii = template.radius * np.linalg.norm(rotation, axis=1).max(axis=1)

@@ -16,7 +16,7 @@ from .camera import BLENDER_TO_CAMERA, Intrinsics, project
 from .errors import ServoError
 from .feedforward import TargetMotion
 from .kinematics import camera_jacobian, task_jacobian
-from .law import METHODS, ServoSettings, StepResult, servo_step
+from .law import MAX_GAIN_STEP, METHODS, ServoSettings, StepResult, effective_gain, servo_step
 from .limits import JointLimits, joint_limit_cost
 from .tasks import (
     Task, circle_to_ellipse, combination_matrix, cylinder_to_lines, line_to_line,
@@ -25,9 +25,9 @@ from .tasks import (
 )
 
 __all__ = [
-    "BLENDER_TO_CAMERA", "Intrinsics", "JointLimits", "METHODS", "ServoError",
+    "BLENDER_TO_CAMERA", "Intrinsics", "JointLimits", "MAX_GAIN_STEP", "METHODS", "ServoError",
     "ServoSettings", "StepResult", "TargetMotion", "Task", "camera_jacobian",
-    "circle_to_ellipse", "combination_matrix", "cylinder_to_lines", "joint_limit_cost",
+    "circle_to_ellipse", "combination_matrix", "cylinder_to_lines", "effective_gain", "joint_limit_cost",
     "line_to_line", "point_to_line", "point_to_point", "polygon_to_polygon", "project",
     "servo_step", "sphere_to_circle", "sphere_to_point", "stack_tasks", "task_jacobian",
 ]

@@ -86,6 +86,18 @@ class ServoSettings:
             raise ServoError(f"alpha must be a non-negative number, got {self.alpha}")
 
 
+#: The largest lambda dt a step takes. The discrete step e+ = (1 - lambda dt) e falls monotonically only
+#: while lambda dt <= 1 and is stable only below 2: gain 48 at 24 fps oscillated, gain 1e6 flipped between
+#: two poses every frame, gain 3 at 1 fps diverged. Above it the step uses lambda = 1 / dt (the whole
+#: error in one step, as far as H is valid), and says so (``StepResult.gain``).
+MAX_GAIN_STEP = 1.0
+
+
+def effective_gain(gain, dt):
+    """The gain a step of length ``dt`` uses: ``gain``, bounded by MAX_GAIN_STEP / dt."""
+    return min(gain, MAX_GAIN_STEP / dt)
+
+
 class StepResult(NamedTuple):
     """One step of the law.
 
@@ -94,7 +106,8 @@ class StepResult(NamedTuple):
     critical: axes braked by the avoidance method; saturated: axes held at a bound
     by the final guarantee; bent: the limits left no scaled step (task_scale below
     ``BEND_BELOW``) and the step reduces the error along another direction instead
-    (bounded least squares); weak: how many directions of the task are weak (``split.py``).
+    (bounded least squares); weak: how many directions of the task are weak (``split.py``);
+    gain: the lambda the step used (the settings' gain unless it exceeded MAX_GAIN_STEP / dt).
     """
 
     velocity: np.ndarray
@@ -104,6 +117,7 @@ class StepResult(NamedTuple):
     saturated: np.ndarray
     bent: bool = False
     weak: int = 0
+    gain: float = 0.0
 
 
 def _check(H, error, q, dt, limits, weights, feature_velocity):
@@ -171,7 +185,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
     H, error, q, scale, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
     n = q.size
-    gain = settings.gain
+    gain = effective_gain(settings.gain, dt)                # lambda dt <= 1
     Hs = H if scale is None else H * scale
     rate = -gain * error
     if feature_velocity is not None:
@@ -203,7 +217,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     method = settings.method
     within, critical_axes = _look(candidate, x, dt, rows, method)
     if within and not critical_axes:                        # nothing braked, nothing past a limit: done
-        return StepResult(candidate, 1.0, m, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), False, split.weak)
+        return StepResult(candidate, 1.0, m, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), False, split.weak, gain)
 
     secondary = None
     critical = None
@@ -223,14 +237,14 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity = primary + secondary
         within = _look(velocity, x, dt, rows, None)[0]
     if within:
-        return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak)
+        return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak, gain)
     lower, upper = velocity_bounds(q, limits, dt)
     velocity, s, saturated = scale_into_box(primary, secondary, null_space, lower, upper, scale)
     bent = False
     if s < BEND_BELOW:
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
                                                     velocity, s, saturated)
-    return StepResult(velocity, s, m, critical, saturated, bent, split.weak)
+    return StepResult(velocity, s, m, critical, saturated, bent, split.weak, gain)
 
 
 def _look(velocity, q, dt, rows, method):

@@ -141,3 +141,150 @@ def test_a_library_override_is_servoed_and_its_keys_survive_a_reload(empty_scene
     assert reloaded.keys() == keyed.keys()
     for channel in keyed:
         assert np.allclose(reloaded[channel], keyed[channel]), channel
+
+
+def _keyed_errors(armature):
+    from addon.rig.keys import read_keys
+    return read_keys(armature, '["eye_servo_error"]', 0)[1]
+
+
+def _assert_never_rises(errors):
+    for before, after in zip(errors[:-1], errors[1:]):
+        assert after <= before * 1.05 + 1e-4, (before, after)
+
+
+@pytest.mark.parametrize("gain", [48.0, 1e6])
+def test_a_gain_above_the_frame_rate_is_bounded_the_error_never_rises_and_the_status_says_so(empty_scene, gain):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    scene.render.fps = 24
+    armature.eye_servo.gain = gain
+    assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=30) == {"FINISHED"}
+    errors = _keyed_errors(armature)
+    assert errors[0] > 0.05 and errors[-1] < 1e-3
+    _assert_never_rises(errors)
+    assert "uses 24/s" in armature.eye_servo.status
+
+
+def test_live_at_one_frame_a_second_converges_instead_of_diverging(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    scene.render.fps = 1
+    settings = armature.eye_servo
+    settings.live = True
+    norms = []
+    for frame in range(1, 12):
+        scene.frame_set(frame)
+        norms.append(settings.error_norm)
+    assert norms[0] > 0.05 and norms[-1] < 1e-3, norms
+    _assert_never_rises(norms)
+    assert "uses 1/s" in settings.status
+
+
+def _unchanged(armature, before):
+    after = channel_key_state(armature)
+    assert after.keys() == before.keys()
+    for channel in before:
+        assert after[channel].tobytes() == before[channel].tobytes(), channel
+
+
+@pytest.mark.parametrize("setting, value, words", [
+    ("gain", math.nan, "Gain (gain) is not a number"),
+    ("gain", math.inf, "Gain (gain) is infinite"),
+    ("eye_speed", math.nan, "Eye Speed (eye_speed) is not a number"),
+    ("desired", (math.nan, 0.5), "Desired (desired) is not a number"),
+    ("weight", math.inf, "Weight (weight) is infinite"),
+])
+def test_a_non_finite_setting_is_refused_naming_the_property_and_nothing_changes(empty_scene, setting, value, words):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    owner = armature.eye_servo.targets[0] if setting in ("desired", "weight") else armature.eye_servo
+    setattr(owner, setting, value)
+    before = channel_key_state(armature)
+    pose = [np.array(b.matrix_basis) for b in armature.pose.bones]
+    for call in (lambda: bpy.ops.eye_servo.bake(frame_start=1, frame_end=10), lambda: bpy.ops.eye_servo.step()):
+        with pytest.raises(RuntimeError, match=words.replace("(", r"\(").replace(")", r"\)")):
+            call()
+    _unchanged(armature, before)
+    assert all(np.array_equal(np.array(b.matrix_basis), m) for b, m in zip(armature.pose.bones, pose))
+    armature.eye_servo.live = True
+    scene.frame_set(2)                                     # the handler says it too, and never raises
+    assert words in armature.eye_servo.status
+
+
+@pytest.mark.parametrize("location, words", [
+    ((-math.inf, -1.5, 1.9), "m from the world origin, too far"),     # stored as -3.4e38
+    ((math.inf, -1.5, 1.9), "m from the world origin, too far"),
+    ((1e30, -1.5, 1.9), "m from the world origin, too far"),
+])
+def test_a_target_at_infinity_is_refused_as_too_far_not_as_behind_the_eye(empty_scene, location, words):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    ball.location = location
+    before = channel_key_state(armature)
+    with pytest.raises(RuntimeError, match=words) as raised:
+        bpy.ops.eye_servo.bake(frame_start=1, frame_end=10)
+    assert "behind" not in str(raised.value)
+    _unchanged(armature, before)
+
+
+def test_an_animation_render_with_live_and_record_on_changes_nothing(empty_scene, tmp_path):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    settings = armature.eye_servo
+    settings.live = settings.record = True
+    scene.frame_set(1)
+    before = channel_key_state(armature)
+    pose = [np.array(b.matrix_basis) for b in armature.pose.bones]
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    scene.render.filepath = str(tmp_path / "frame_")
+    scene.camera = camera
+    scene.frame_start, scene.frame_end = 1, 4
+    bpy.ops.render.render(animation=True)
+    _unchanged(armature, before)
+    assert all(np.allclose(np.array(b.matrix_basis), m) for b, m in zip(armature.pose.bones, pose))
+    scene.frame_set(2)                                     # after the render, Live servoes again
+    assert channel_key_state(armature).keys() != before.keys() or \
+        any(not np.allclose(np.array(b.matrix_basis), m) for b, m in zip(armature.pose.bones, pose))
+
+
+def _keyed_frames(armature):
+    from addon.rig.keys import read_keys
+    return list(read_keys(armature, 'pose.bones["neck"].rotation_quaternion', 0)[0])
+
+
+def test_a_bake_from_a_negative_frame_keys_from_that_frame(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    assert bpy.ops.eye_servo.bake(frame_start=-20, frame_end=10) == {"FINISHED"}
+    assert _keyed_frames(armature) == list(range(-20, 11))
+
+
+def test_a_bake_without_frames_takes_the_preview_range_when_it_is_on(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    scene.use_preview_range = True
+    scene.frame_preview_start, scene.frame_preview_end = -5, 12
+    assert bpy.ops.eye_servo.bake() == {"FINISHED"}
+    assert _keyed_frames(armature) == list(range(-5, 13))
+    assert bpy.ops.eye_servo.clear() == {"FINISHED"}
+    assert _keyed_frames(armature) == []
+    scene.use_preview_range = False
+    assert bpy.ops.eye_servo.bake() == {"FINISHED"}           # not remembered: the scene's range
+    assert _keyed_frames(armature) == list(range(scene.frame_start, scene.frame_end + 1))
+
+
+def test_a_damaged_passive_state_resets_to_idle_with_a_warning(empty_scene):
+    scene = empty_scene
+    armature, camera, ball = rig_named(scene, {})
+    settings = armature.eye_servo
+    settings.behavior.enabled = True
+    settings.behavior.state = "[" * 100000 + "]" * 100000          # nested far too deep to read
+    settings.live = True
+    scene.frame_set(2)
+    assert "starts again from Idle" in settings.status
+    assert "internal error" not in settings.status
+    assert settings.behavior.mode in ("IDLE", "ATTEND")
+    scene.frame_set(3)                                              # and it keeps playing
+    assert "internal error" not in settings.status

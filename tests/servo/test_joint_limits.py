@@ -82,12 +82,13 @@ def test_redundancy_stops_the_critical_axis_and_keeps_the_task():
 
 def test_zone_is_tested_at_the_predicted_position_so_a_big_step_cannot_jump_the_band():
     H, error = redundant_problem()
+    error = 1.5 * error                # gain 2 over half a second: lambda dt = 1, the largest a step takes
     limits = JointLimits.make(-np.ones(6), np.ones(6))
-    settings = ServoSettings(method="REDUNDANCY", rho=0.1, rho1=0.05)
+    settings = ServoSettings(gain=2.0, method="REDUNDANCY", rho=0.1, rho1=0.05)
     q = np.zeros(6)
     q[0] = 0.79                        # just outside the band [0.8, 0.9]
     big_dt = 0.5                       # a step that would carry joint 0 across the whole band
-    primary = servo_step(H, error, q, big_dt, limits, ServoSettings(method="NONE")).velocity
+    primary = servo_step(H, error, q, big_dt, limits, ServoSettings(gain=2.0, method="NONE")).velocity
     assert q[0] + primary[0] * big_dt > 0.9
     assert np.all(np.abs(q[1:] + primary[1:] * big_dt) < 0.8)     # and no other joint near a zone
     # tested at the current q, joint 0 is not critical; at the predicted q it is, and stops

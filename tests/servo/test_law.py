@@ -151,3 +151,19 @@ def test_weights_choose_which_joints_move():
 def test_bad_input_raises_a_clear_error(call, words):
     with pytest.raises(ServoError, match=words):
         call()
+
+
+def test_a_gain_above_one_over_dt_is_bounded_to_it_and_reported():
+    """lambda dt <= 1: beyond it the discrete step overshoots (2 and more: it diverges)."""
+    from addon.servo import MAX_GAIN_STEP, effective_gain
+    rng = np.random.default_rng(7)
+    H = rng.normal(size=(2, 5))
+    error = np.array([0.2, -0.1])
+    q = np.zeros(5)
+    dt = 1 / 24
+    bounded = servo_step(H, error, q, dt, settings=ServoSettings(gain=1e6, method="NONE"))
+    exact = servo_step(H, error, q, dt, settings=ServoSettings(gain=24.0, method="NONE"))
+    assert bounded.gain == effective_gain(1e6, dt) == MAX_GAIN_STEP / dt == 24.0
+    np.testing.assert_allclose(bounded.velocity, exact.velocity, rtol=1e-12)
+    np.testing.assert_allclose(error + dt * (H @ bounded.velocity), 0.0, atol=1e-12)   # the whole error, no more
+    assert servo_step(H, error, q, dt, settings=ServoSettings(gain=3.0, method="NONE")).gain == 3.0
