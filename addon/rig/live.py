@@ -115,10 +115,8 @@ def servo_live_rig(armature, scene, depsgraph):
             if frame == scene.frame_start:
                 reset_behavior(settings.behavior)      # back to the start: the behaviour starts afresh
             entry.perception = Perception(settings, session.intrinsics, frame_time_step(scene))
-            if entry.perception.warning:                  # damaged stored state: reset, and say so
-                from .behavior import reset as reset_behavior
+            if entry.perception.warning:                  # damaged stored state: reset (the Status says so)
                 reset_behavior(settings.behavior)
-                print(f"Eye Servo: {armature.name}: {entry.perception.warning}")
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return _notes(entry, frame_time_step(scene))
     session = entry.session

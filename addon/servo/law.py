@@ -40,7 +40,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import ServoError
-from .limits import JointLimits, gradient_velocity, redundancy_velocity
+from .limits import JointLimits, check_step, gradient_velocity, redundancy_velocity
 from .saturation import BOUND_MARGIN, bounded_least_squares, scale_into_box, velocity_bounds
 from .split import split_task
 
@@ -212,10 +212,14 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
                 wanted *= scale
 
     candidate = primary if wanted is None else primary + wanted
-    rows = limits.check_rows(settings.rho, BOUND_MARGIN)
     x = q.tolist()
+    rows = limits.check_rows(settings.rho, BOUND_MARGIN)
     method = settings.method
-    within, critical_axes = _look(candidate, x, dt, rows, method)
+    within, critical_axes = check_step(candidate.tolist(), dt, x, rows)
+    if method == "GRADIENT":                                # the axes past a threshold (eq. 8: elsewhere dh_s/dq = 0)
+        critical_axes = [k for k, (xk, (low, high, *_)) in enumerate(zip(x, rows)) if xk > high or xk < low]
+    elif method != "REDUNDANCY":
+        critical_axes = []
     if within and not critical_axes:                        # nothing braked, nothing past a limit: done
         return StepResult(candidate, 1.0, m, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), False, split.weak, gain)
 
@@ -224,7 +228,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     null_space = split if m < n else None
     if method == "REDUNDANCY":
         secondary, critical = redundancy_velocity(q, candidate, null_space, limits, settings.rho, settings.rho1, dt,
-                                                  scale, critical_axes)
+                                                  scale, critical_axes, rows=rows)
     elif method == "GRADIENT" and null_space is not None:
         secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, null_space, scale)
     if wanted is not None:
@@ -235,7 +239,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity = primary
     else:
         velocity = primary + secondary
-        within = _look(velocity, x, dt, rows, None)[0]
+        within = check_step(velocity.tolist(), dt, x, rows)[0]
     if within:
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak, gain)
     lower, upper = velocity_bounds(q, limits, dt)
@@ -245,34 +249,6 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
                                                     velocity, s, saturated)
     return StepResult(velocity, s, m, critical, saturated, bent, split.weak, gain)
-
-
-def _look(velocity, q, dt, rows, method):
-    """(within, axes) for the step ``velocity`` from joints ``q`` (a list): within is True when q + q' dt
-    stays inside the (margin-shrunk) limits with q' within its speed limits (the final guarantee would
-    keep it as it is); axes are the joints the avoidance ``method`` acts on: for REDUNDANCY those
-    critical at q + q' dt (past a threshold, moving toward the limit, eq. 12), for GRADIENT those past
-    a threshold (eq. 8: elsewhere the gradient of h_s is zero). ``rows``: ``JointLimits.check_rows``.
-
-    The test the avoidance and the final guarantee begin with, on every joint at once, in plain
-    arithmetic (a dozen numpy calls cost more than this loop on a chain's few joints).
-    """
-    redundancy, gradient = method == "REDUNDANCY", method == "GRADIENT"
-    within = True
-    axes = []
-    for k, (v, x, (low, high, inner_low, inner_high, top)) in enumerate(zip(velocity.tolist(), q, rows)):
-        step = v * dt
-        if redundancy:
-            room = high - x
-            if step > (room if room > 0.0 else 0.0) or step < (low - x if low < x else 0.0):
-                axes.append(k)
-        elif gradient and (x > high or x < low):
-            axes.append(k)
-        if within:
-            predicted = x + step
-            if not (inner_low <= predicted <= inner_high) or v > top or -v > top:
-                within = False              # (also for NaN)
-    return within, axes
 
 
 #: Below this task scale the limits have all but stopped the task along its direction: a step that

@@ -66,7 +66,7 @@ class JointLimits:
 
     def check_rows(self, rho, relative_margin):
         """Per joint, (activation lower, activation upper, inner lower, inner upper, max speed) as Python
-        floats, cached: the law's acceptance test of a step reads them every frame (``law._accepted``)."""
+        floats, cached: ``check_step`` reads them every frame."""
         key = ("rows", rho, relative_margin)
         cache = self._cache
         found = cache.get(key)
@@ -182,24 +182,29 @@ def _minimum_norm_combination(gram, targets):
     return np.linalg.lstsq(gram, np.array(targets), rcond=1e-12)[0]
 
 
-def moving_into_zones(steps, q, zones, skip=()):
-    """The axes k (not in ``skip``) that the joint step q'_k dt takes past an activation threshold
-    toward its limit (``zones``: (lower, upper) threshold pairs, ``JointLimits.threshold_rows``).
+def check_step(velocity, dt, q, rows, skip=()):
+    """(within, critical) for a step q' (``velocity``, a list) of length ``dt`` from joints ``q`` (a list).
 
-    Past a threshold at q + q' dt and moving toward that limit <=> the step exceeds
-    max(threshold - q, 0) upward or is below min(threshold - q, 0) downward. A few joints: plain
-    arithmetic (a dozen numpy calls cost more than this loop).
+    within: q + q' dt stays inside the (margin-shrunk) limits and q' within its speed limits (the final
+    guarantee would keep the step as it is). critical: the axes k (not in ``skip``) the step takes past
+    an activation threshold toward its limit (eq. 12, tested at q + q' dt): the step exceeds
+    max(threshold - q, 0) upward or is below min(threshold - q, 0) downward. ``rows``:
+    ``JointLimits.check_rows``. A chain's few joints: one plain pass (a dozen numpy calls cost more).
     """
-    found = []
-    for k, (step, x, (low, high)) in enumerate(zip(steps, q, zones)):
+    within = True
+    critical = []
+    for k, (v, x, (low, high, inner_low, inner_high, top)) in enumerate(zip(velocity, q, rows)):
+        step = v * dt
         room = high - x
-        if step > (room if room > 0.0 else 0.0) or step < (low - x if low < x else 0.0):
-            if k not in skip:
-                found.append(k)
-    return found
+        if (step > (room if room > 0.0 else 0.0) or step < (low - x if low < x else 0.0)) and k not in skip:
+            critical.append(k)
+        if within and not (inner_low <= x + step <= inner_high and -top <= v <= top):
+            within = False                  # (also for NaN)
+    return within, critical
 
 
-def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=None, critical=None, max_rounds=None):
+def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=None, critical=None, max_rounds=None,
+                        rows=None):
     """Null-space velocity of eq. 9-12 (or None when no axis is critical) and the critical-axes mask.
 
     ``primary`` is the main-task velocity (-lambda J1^+ e1); ``null_space`` the task's split
@@ -210,12 +215,15 @@ def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=Non
     Q = D P D, since (D E) F^+ = Q[:, S] Q[S, S]^+ for any orthonormal basis E. An axis is critical
     when, at the predicted q + q' dt, it is past its activation threshold and moving toward its
     limit; gamma_k is taken at that predicted position. ``critical``: those axes when the caller has
-    found them already (``moving_into_zones``), else they are found here.
+    found them already (``check_step``), else they are found here; ``rows``: ``limits.check_rows(rho, m)``
+    (any margin m: only the thresholds are used here).
     """
-    zones = limits.threshold_rows(rho)
+    if rows is None:
+        rows = limits.check_rows(rho, 0.0)
     x = q.tolist()
+    velocity = primary.tolist()
     if critical is None:
-        critical = moving_into_zones((primary * dt).tolist(), x, zones)
+        critical = check_step(velocity, dt, x, rows)[1]
     mask = np.zeros(q.size, dtype=bool)
     if not critical:
         return None, mask
@@ -223,23 +231,22 @@ def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=Non
     if null_space is None or null_space.kernel_size == 0:
         return None, mask
     stops = limits.threshold_rows(rho1)
-    steps = (primary * dt).tolist()
-    wanted = primary.tolist()
+    wanted = velocity                                     # q'1 (the loop rebinds velocity)
     joints, targets = [], []
     new = critical
     correction = None
     for _ in range(max_rounds or q.size):
         for k in new:
-            (low_start, high_start), (low_stop, high_stop) = zones[k], stops[k]
-            gamma = braking_weight(x[k] + steps[k], low_start, low_stop, high_start, high_stop)
+            (low_start, high_start, *_), (low_stop, high_stop) = rows[k], stops[k]
+            gamma = braking_weight(x[k] + velocity[k] * dt, low_start, low_stop, high_start, high_stop)
             joints.append(k)
             targets.append(-gamma * wanted[k])           # eq. 12: (D E a)_k = -gamma_k q'1_k
         columns = null_space.kernel_columns(joints)
         if scale is not None:
             columns = scale[:, None] * columns * scale.take(joints)
         correction = columns @ _minimum_norm_combination(columns.take(joints, axis=0), targets)
-        steps = ((primary + correction) * dt).tolist()
-        new = moving_into_zones(steps, x, zones, joints)
+        velocity = (primary + correction).tolist()
+        new = check_step(velocity, dt, x, rows, joints)[1]
         if not new:
             break
         mask[new] = True
