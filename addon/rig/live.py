@@ -50,11 +50,14 @@ def reset():
 
 
 def settings_signature(armature):
-    """What, if changed, needs a new session (chain, limits or law)."""
+    """What, if changed, needs a new session (chain, limits, law or targets: a session reads the
+    targets' settings once, ``RigSession.freeze_targets``)."""
     s = armature.eye_servo
+    targets = tuple((t.kind, t.object.name if t.object else "", t.enabled, t.weight, tuple(t.desired), t.radius,
+                     t.desired_radius, tuple(t.desired_corners)) for t in s.targets)
     return (s.camera.name if s.camera else "", s.root_bone, s.eye_bone, s.gain, s.limit_method, s.rho, s.rho1,
             s.feedforward, s.use_root_translation, s.body_weight, s.eye_weight, s.body_speed, s.eye_speed,
-            s.walk_speed, len(s.targets), s.approach, s.behavior.enabled, s.behavior.threshold,
+            s.walk_speed, targets, s.approach, s.behavior.enabled, s.behavior.threshold,
             s.behavior.dwell_time, s.behavior.release_time, s.behavior.rearm_time)
 
 
@@ -107,6 +110,7 @@ def servo_live_rig(armature, scene, depsgraph):
     advancing = entry is not None and entry.signature == signature and frame == entry.frame + max(1, scene.frame_step)
     if not advancing:
         session = RigSession(armature, scene)
+        session.freeze_targets()                          # (their settings are in the signature)
         state = session.read_state()
         outcome = session.step(state, depsgraph, 0.0)
         entry = _rigs[key] = LiveRig(session, state, frame, signature)

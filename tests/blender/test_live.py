@@ -151,3 +151,19 @@ def test_a_bake_dropped_unfinished_gives_the_rig_back_to_the_live_handler(empty_
     live.baking.add(12345)                         # a modal bake cut short by loading a file
     live.reset()                                   # (what the load_post handler calls)
     assert not live.baking
+
+
+def test_a_target_edited_during_playback_is_servoed_from_the_next_frame(empty_scene):
+    """Live reads the targets' settings once a session; an edit (a new desired position, as a drag in
+    the panel) makes a new session, so it takes effect at once."""
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    armature.eye_servo.gain = 8.0
+    armature.eye_servo.live = True
+    for frame in range(1, 40):
+        scene.frame_set(frame)
+    assert np.max(np.abs(view_fraction(scene, camera, ball) - 0.5)) < 1e-3
+    armature.eye_servo.targets[0].desired = (0.6, 0.45)
+    for frame in range(40, 80):
+        scene.frame_set(frame)
+    assert np.max(np.abs(view_fraction(scene, camera, ball) - (0.6, 0.45))) < 1e-3
