@@ -7,17 +7,14 @@ from ..addon.rig.chain import bone_chain, build_chain
 from ..addon.rig.errors import RigError
 from ..addon.rig.walk import LEG_PROPERTIES, guess_legs, leg_bones
 from ..addon.rig.session import RigSession, frame_time_step
+from ..addon.rig.setup import camera_basis, eye_camera_world, eye_pair_below, find_chain
 from .common import ArmatureOperator, active_armature, armature_poll
 
 
-def _make_eye_camera(context, armature, bone_name):
-    """A camera at the middle of the eye bone, looking where the character faces.
-
-    At rest it looks along the armature's -Y (Blender's front view looks at the character's
-    face) with the armature's +Z up, whichever way the bone points (an eye bone points
-    forward, a head bone up); then it follows the bone.
-    """
-    bone = armature.data.bones[bone_name]
+def _make_eye_camera(context, armature, bone_name, eyes):
+    """A camera on ``bone_name`` at the eye (between the eyes when there are eye bones), looking where
+    the face looks at this frame, the image's up the world's up (``addon/rig/setup.py``)."""
+    world = eye_camera_world(armature, bone_name, eyes)
     data = bpy.data.cameras.new(f"{armature.name} Eye")
     data.lens = 35.0
     data.clip_start = 0.01
@@ -28,14 +25,7 @@ def _make_eye_camera(context, armature, bone_name):
     camera.parent_type = "BONE"
     camera.parent_bone = bone_name
     camera.matrix_parent_inverse = Matrix.Identity(4)
-    # Armature-space rest orientation of the camera (columns: its x, y, z axes): the
-    # character's right (-X), up (+Z), and +Y, since a camera looks down its own -Z.
-    rest = Matrix(((-1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)))
-    middle = (bone.head_local + bone.tail_local) / 2.0
-    camera_rest = Matrix.Translation(middle) @ rest.to_4x4()
-    # a bone child sits in the frame of the bone's tail (rest: matrix_local moved along Y by the length)
-    tail_frame = bone.matrix_local @ Matrix.Translation((0.0, bone.length, 0.0))
-    camera.matrix_basis = tail_frame.inverted() @ camera_rest
+    camera.matrix_basis = camera_basis(armature, bone_name, world)
     return camera
 
 
@@ -46,8 +36,10 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
     bl_label = "Set Up Eye"
     bl_options = {"REGISTER", "UNDO"}
 
-    eye_bone: bpy.props.StringProperty(name="Eye Bone", description="Bone that carries the eye camera (default: the active bone)")
-    root_bone: bpy.props.StringProperty(name="Root Bone", description="First bone of the servoed chain (default: the eye bone's root ancestor)")
+    eye_bone: bpy.props.StringProperty(name="Eye Bone", description="Bone that carries the eye camera "
+                                       "(default: the head, found from the bone names or the hierarchy)")
+    root_bone: bpy.props.StringProperty(name="Root Bone", description="First bone of the servoed chain "
+                                        "(default: the bone above the hips, or the eye bone's root ancestor)")
 
     @classmethod
     def poll(cls, context):
@@ -56,11 +48,18 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
     def execute(self, context):
         armature = active_armature(context)
         bones = armature.data.bones
-        eye = self.eye_bone or (bones.active.name if bones.active else "")
+        eye, root, eyes = self.eye_bone, self.root_bone, None
+        found = None
         if not eye:
-            self.report({"ERROR"}, "Choose the eye bone (make it the active bone, or give its name)")
-            return {"CANCELLED"}
-        root = self.root_bone
+            try:
+                found = find_chain(armature)
+            except RigError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            eye, eyes = found.eye, found.eyes
+            root = root or found.root
+        elif bones.get(eye) is not None:
+            eyes = eye_pair_below(armature, eye)
         if not root:
             bone = bones.get(eye)
             while bone is not None and bone.parent is not None:
@@ -74,7 +73,11 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
         settings = armature.eye_servo
         camera = settings.camera
         if camera is None or camera.parent != armature or camera.parent_bone != eye:
-            camera = _make_eye_camera(context, armature, eye)
+            try:
+                camera = _make_eye_camera(context, armature, eye, eyes)
+            except RigError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
         previous = (settings.camera, settings.root_bone, settings.eye_bone)
         settings.camera, settings.root_bone, settings.eye_bone = camera, root, eye
         try:
@@ -85,7 +88,8 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
                 bpy.data.objects.remove(camera)
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom")
+        how = f" ({found.describe()})" if found is not None else ""
+        self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom{how}")
         return {"FINISHED"}
 
 

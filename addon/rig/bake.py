@@ -291,6 +291,8 @@ class Bake:
         """Write the keys of the whole range and go back to the frame the bake started from."""
         try:
             self._finish()
+            if self.errors:                          # the Status shows the last baked frame's error
+                self.armature.eye_servo.error_norm = float(np.linalg.norm(self.errors[-1]))
         finally:
             self._release()
             self.scene.frame_set(self.original_frame)

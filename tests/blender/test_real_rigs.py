@@ -31,12 +31,12 @@ def test_rigify_metarig_centres_the_ball(empty_scene, rigify):
     assert bpy.ops.eye_servo.setup(eye_bone="spine.006", root_bone="spine.001") == {"FINISHED"}
     camera = metarig.eye_servo.camera
     bpy.context.view_layer.update()
-    # the new camera looks where the character faces (-Y), image up = world up, from the head's middle
+    # the new camera looks where the character faces (-Y), image up = world up, from between the eyes
     world = np.array(camera.matrix_world)
     np.testing.assert_allclose(world[:3, 2], [0, 1, 0], atol=1e-5)
     np.testing.assert_allclose(world[:3, 1], [0, 0, 1], atol=1e-5)
-    bone = metarig.data.bones["spine.006"]
-    np.testing.assert_allclose(world[:3, 3], np.array(metarig.matrix_world @ ((bone.head_local + bone.tail_local) / 2)), atol=1e-5)
+    eyes = [np.array(metarig.matrix_world @ metarig.data.bones[n].head_local) for n in ("eye.L", "eye.R")]
+    np.testing.assert_allclose(world[:3, 3], (eyes[0] + eyes[1]) / 2, atol=1e-5)
     ball.select_set(True)
     bpy.ops.eye_servo.target_add(kind="SPHERE_CENTRE")
     assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=60) == {"FINISHED"}
