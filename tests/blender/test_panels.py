@@ -99,3 +99,35 @@ def test_overlay_geometry_puts_desired_and_current_in_the_frame(empty_scene):
     v = world_to_camera_view(scene, camera, ball.matrix_world.translation)
     np.testing.assert_allclose(current[0], [100 + v.x * 320, 50 + v.y * 180], atol=1e-3)
     assert radius == 0.0
+
+
+def test_add_armature_eye_servo_humanoid_adds_a_rig_ready_to_servo(empty_scene):
+    """Add > Armature > Eye Servo Humanoid: a user without a character can try the add-on at once."""
+    import numpy as np
+    from rigs import add_ball
+    scene = empty_scene
+    scene.cursor.location = (1.0, 2.0, 0.0)
+    draws = [d.__name__ for d in bpy.types.VIEW3D_MT_armature_add._dyn_ui_initialize()]
+    assert "_draw_add" in draws                                  # the menu entry
+    for chain, dof in (("5DOF", 5), ("9DOF", 9), ("12DOF", 11)):      # (12DOF: the root's height is pinned)
+        assert bpy.ops.eye_servo.add_humanoid(chain=chain) == {"FINISHED"}
+        armature = bpy.context.active_object
+        assert armature.type == "ARMATURE" and tuple(armature.location) == (1.0, 2.0, 0.0)
+        from addon.rig.chain import build_chain
+        assert build_chain(armature, armature.eye_servo).size == dof
+    ball = add_ball(scene, (1.3, 0.5, 1.7))
+    ball.select_set(True)
+    assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+    assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=60) == {"FINISHED"}
+    assert armature.eye_servo.error_norm < 1e-3
+
+
+def test_every_operator_is_in_a_menu_so_menu_search_finds_it():
+    import inspect
+    import sys
+    menus = sys.modules["eye_servo"].panels.menus
+    source = inspect.getsource(menus)
+    for name in ("setup", "target_add", "step", "bake", "clear", "legs_find", "behavior_reset", "add_humanoid"):
+        assert f'"eye_servo.{name}"' in source, name
+    assert "_draw_tools" in [d.__name__ for d in bpy.types.VIEW3D_MT_object._dyn_ui_initialize()]
+    assert "_draw_tools" in [d.__name__ for d in bpy.types.VIEW3D_MT_pose._dyn_ui_initialize()]

@@ -199,3 +199,13 @@ def test_cylinder_limbs_are_tangent_to_the_cylinder():
 def test_degenerate_primitives_raise(make):
     with pytest.raises(ServoError):
         make()
+
+
+def test_a_point_almost_in_the_image_plane_is_refused_in_plain_words():
+    from addon.servo.features.point import IN_IMAGE_PLANE, point_feature, points_feature, points_value
+    grazing = np.array([0.3, 0.1, 2e-6 * 1e3])                # 89.6 degrees off the axis
+    for feature in (point_feature, lambda p: points_feature(p[None, :]), points_value):
+        with pytest.raises(ServoError, match="image plane"):
+            feature(grazing)
+    assert "eye camera looks out of the face" in IN_IMAGE_PLANE
+    assert np.allclose(point_feature(np.array([0.3, 0.1, 0.01])).value, [30.0, 10.0])   # 88.1 degrees: still a point

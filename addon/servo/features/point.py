@@ -12,6 +12,17 @@ from ..errors import ServoError, finite_array
 from .feature import Feature
 
 MIN_DEPTH = 1e-6
+#: A point seen more than atan(100) = 89.4 degrees off the eye's axis lies almost in its image plane:
+#: it is outside any image, and its normalized coordinates (x = X / Z) blow up (an eye camera set up
+#: looking at the floor saw a ball at a depth of 2e-6 m: an error of 1e6).
+MAX_SLOPE = 100.0
+IN_IMAGE_PLANE = ("a target point lies almost in the eye's image plane (more than 89 degrees off where the "
+                  "eye looks), so no image can show it: check that the eye camera looks out of the face")
+
+
+def _check_slope(X, Y, Z):
+    if X * X + Y * Y > (MAX_SLOPE * Z) ** 2:
+        raise ServoError(IN_IMAGE_PLANE)
 
 
 def point_interaction(x, y, depth):
@@ -28,6 +39,7 @@ def point_feature(point):
     X, Y, Z = finite_array(point, "point", (3,)).tolist()
     if Z <= MIN_DEPTH:
         raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
+    _check_slope(X, Y, Z)
     inv_z = 1.0 / Z
     x, y = X * inv_z, Y * inv_z                 # as points_feature and points_value
     return Feature(np.array((x, y)), point_interaction(x, y, Z))
@@ -46,6 +58,7 @@ def points_feature(points):
     for X, Y, Z in points.tolist():
         if Z <= MIN_DEPTH:
             raise ServoError("a target point is behind the eye or on the eye itself (depth <= 0)")
+        _check_slope(X, Y, Z)
         inv_z = 1.0 / Z
         x, y = X * inv_z, Y * inv_z
         values += (x, y)
@@ -63,6 +76,7 @@ def points_value(points):
             if not math.isfinite(X + Y + Z):
                 raise ServoError("a target point contains NaN or infinite values")
             raise ServoError("a target point is behind the eye or on the eye itself (depth <= 0)")
+        _check_slope(X, Y, Z)
         inv_z = 1.0 / Z
         values += (X * inv_z, Y * inv_z)
     return np.array(values)
