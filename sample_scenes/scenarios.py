@@ -113,22 +113,7 @@ def environment(scene, outside_location, outside_look_at, frames):
     me.materials.append(H.make_material("Ground", H.GREY))
     scene.collection.objects.link(bpy.data.objects.new("Ground", me))
 
-    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    sun.data.energy = 3.0
-    scene.collection.objects.link(sun)
-    sun.location = (2.0, -3.0, 5.0)
-    H.look_at(sun, (0, 0, 1))
-
-    world = scene.world or bpy.data.worlds.new("World")
-    scene.world = world
-    sky = (0.55, 0.65, 0.8)
-    world.color = sky
-    if world.node_tree is None and hasattr(world, "use_nodes"):
-        world.use_nodes = True
-    if world.node_tree is not None:
-        for node in world.node_tree.nodes:
-            if node.type == "BACKGROUND":
-                node.inputs["Color"].default_value = (*sky, 1.0)
+    H.add_sun_and_sky(scene)
 
     outside = bpy.data.objects.new("OutsideCamera", bpy.data.cameras.new("OutsideCamera"))
     outside.data.lens = 28.0

@@ -373,22 +373,14 @@ BALL_START = (0.12, -1.6, 1.58)     # 1.5 m in front of the eye (head at y = -0.
 BALL_END = (0.9, -1.6, 1.9)
 
 
-def build_tracking_scene(scene=None):
-    """The demo: 9DOF humanoid, sun, world, OutsideCamera, the ball (still 1-40, moving 41-120)."""
-    scene = scene or bpy.context.scene
-    arm = build_humanoid(scene, chain="9DOF")
-    ground = _mesh_object(scene, "Ground",
-                          lambda bm: bmesh.ops.create_grid(bm, x_segments=1, y_segments=1, size=30.0),
-                          make_material("Ground", GREY))
-    ground.location = (0, 0, 0)
-
+def add_sun_and_sky(scene):
+    """A sun above and to the front-right of the origin, and a light blue sky (the sample scenes' light)."""
     sun_data = bpy.data.lights.new("Sun", "SUN")
     sun_data.energy = 3.0
     sun = bpy.data.objects.new("Sun", sun_data)
     scene.collection.objects.link(sun)
     sun.location = (2.0, -3.0, 5.0)
     look_at(sun, (0, 0, 1))
-
     world = scene.world or bpy.data.worlds.new("World")
     scene.world = world
     sky = (0.55, 0.65, 0.8)
@@ -399,6 +391,19 @@ def build_tracking_scene(scene=None):
         for node in world.node_tree.nodes:
             if node.type == "BACKGROUND":
                 node.inputs["Color"].default_value = (*sky, 1.0)
+    return sun
+
+
+def build_tracking_scene(scene=None):
+    """The demo: 9DOF humanoid, sun, world, OutsideCamera, the ball (still 1-40, moving 41-120)."""
+    scene = scene or bpy.context.scene
+    arm = build_humanoid(scene, chain="9DOF")
+    ground = _mesh_object(scene, "Ground",
+                          lambda bm: bmesh.ops.create_grid(bm, x_segments=1, y_segments=1, size=30.0),
+                          make_material("Ground", GREY))
+    ground.location = (0, 0, 0)
+
+    sun = add_sun_and_sky(scene)
 
     cam_data = bpy.data.cameras.new("OutsideCamera")
     cam_data.lens = 32.0

@@ -12,6 +12,32 @@ if HERE not in sys.path:
 bpy = pytest.importorskip("bpy", reason="these tests run inside Blender or with the bpy wheel")
 
 
+#: A CMU motion-capture clip from Debian's assimp-testmodels (``make mocap`` installs it).
+CLIP = "/usr/share/assimp/models/BVH/01_01.bvh"
+
+
+@pytest.fixture
+def rigify():
+    """Blender's bundled Rigify, enabled for one test (the bpy 4.2 module crashes at exit if it is left on)."""
+    import addon_utils
+    addon_utils.enable("rigify", default_set=True)
+    yield
+    addon_utils.disable("rigify", default_set=True)
+
+
+@pytest.fixture
+def bvh(empty_scene):
+    """The CMU clip imported (BVH importer, 0.056 scale, the clip's fps): its armature."""
+    if not os.path.exists(CLIP):
+        pytest.skip(f"{CLIP} is missing: install Debian's assimp-testmodels (make mocap)")
+    import addon_utils
+    addon_utils.enable("io_anim_bvh", default_set=True)
+    bpy.ops.import_anim.bvh(filepath=CLIP, global_scale=0.056, rotate_mode="NATIVE", update_scene_fps=True,
+                            update_scene_duration=True)
+    yield bpy.context.active_object
+    addon_utils.disable("io_anim_bvh", default_set=True)
+
+
 @pytest.fixture
 def empty_scene():
     """A fresh, empty factory scene."""

@@ -2,12 +2,9 @@
 clip plays, the character looks at a ball while it walks, the clip's keys stay byte-identical
 and muting the gaze track gives the untouched clip back."""
 
-import os
 
-import addon_utils
 import bpy
 import numpy as np
-import pytest
 from bpy_extras.object_utils import world_to_camera_view
 
 from addon.rig.bake import Bake
@@ -15,18 +12,6 @@ from addon.rig.keys import channel_key_state
 from addon.rig.layer import TRACK_NAME
 from rigs import add_ball
 
-CLIP = "/usr/share/assimp/models/BVH/01_01.bvh"
-
-
-@pytest.fixture
-def bvh(empty_scene):
-    if not os.path.exists(CLIP):
-        pytest.skip(f"{CLIP} is missing: install Debian's assimp-testmodels (make mocap)")
-    addon_utils.enable("io_anim_bvh", default_set=True)
-    bpy.ops.import_anim.bvh(filepath=CLIP, global_scale=0.056, rotate_mode="NATIVE", update_scene_fps=True,
-                            update_scene_duration=True)
-    yield bpy.context.active_object
-    addon_utils.disable("io_anim_bvh", default_set=True)
 
 
 def gaze_rig(armature, root_bone, ball_offset):

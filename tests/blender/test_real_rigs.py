@@ -1,23 +1,13 @@
 """Rigs the servo did not build: Rigify's human metarig; the own-kinematics bake path against
 the exact depsgraph path; a file saved and loaded while live."""
 
-import addon_utils
 import bpy
 import numpy as np
-import pytest
 from bpy_extras.object_utils import world_to_camera_view
 
 from addon.rig.bake import Bake
 from addon.rig.keys import channel_key_state
 from rigs import add_ball, rig_with_ball
-
-
-@pytest.fixture
-def rigify():
-    """Blender's bundled Rigify, enabled for one test (the bpy 4.2 module crashes at exit if it is left on)."""
-    addon_utils.enable("rigify", default_set=True)
-    yield
-    addon_utils.disable("rigify", default_set=True)
 
 
 def test_rigify_metarig_centres_the_ball(empty_scene, rigify):

@@ -3,9 +3,7 @@ the rig itself, on Rigify's metarig and a CMU motion-capture skeleton, also turn
 turned and scaled empty, and mirrored; then a ball 30 degrees to the side is centred."""
 
 import math
-import os
 
-import addon_utils
 import bpy
 import numpy as np
 import pytest
@@ -13,16 +11,6 @@ from mathutils import Matrix
 
 from addon.rig.keys import channel_key_state
 from rigs import add_ball
-
-CLIP = "/usr/share/assimp/models/BVH/01_01.bvh"
-
-
-@pytest.fixture
-def rigify():
-    addon_utils.enable("rigify", default_set=True)
-    yield
-    addon_utils.disable("rigify", default_set=True)
-
 
 def _angle(a, b):
     a, b = np.asarray(a, float), np.asarray(b, float)
@@ -95,17 +83,6 @@ def test_rigify_metarig_set_up_faces_where_the_rig_faces_in_the_world(empty_scen
         metarig.scale = (-1.0, 1.0, 1.0)
         expected = (0, -1, 0)
     _set_up_and_centre(scene, metarig, expected)
-
-
-@pytest.fixture
-def bvh(empty_scene):
-    if not os.path.exists(CLIP):
-        pytest.skip(f"{CLIP} is missing: install Debian's assimp-testmodels (make mocap)")
-    addon_utils.enable("io_anim_bvh", default_set=True)
-    bpy.ops.import_anim.bvh(filepath=CLIP, global_scale=0.056, rotate_mode="NATIVE", update_scene_fps=True,
-                            update_scene_duration=True)
-    yield bpy.context.active_object
-    addon_utils.disable("io_anim_bvh", default_set=True)
 
 
 def test_a_cmu_skeleton_set_up_with_no_names_looks_out_of_its_face(bvh):
