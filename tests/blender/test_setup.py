@@ -17,7 +17,7 @@ def _angle(a, b):
     return math.degrees(math.acos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0)))
 
 
-def _set_up_and_centre(scene, armature, expected_forward, distance=2.0, layer=False):
+def _set_up_and_centre(scene, armature, expected_forward, distance=2.0, layer=False, kind="POINT"):
     """setup() with no names; the camera looks within 10 degrees of ``expected_forward``; a ball
     ``distance`` away, 30 degrees to the side, is centred by a 60-frame bake (error < 0.01), over the
     rig's own motion with ``layer``."""
@@ -34,7 +34,7 @@ def _set_up_and_centre(scene, armature, expected_forward, distance=2.0, layer=Fa
     turn = np.array(Matrix.Rotation(math.radians(30), 3, "Z"))
     ball = add_ball(scene, tuple(world[:3, 3] + distance * (turn @ forward)))
     ball.select_set(True)
-    assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+    assert bpy.ops.eye_servo.target_add(kind=kind) == {"FINISHED"}
     armature.eye_servo.gain = 6.0
     armature.eye_servo.use_layer = layer
     start = scene.frame_current
@@ -55,9 +55,10 @@ def _metarig():
     return bpy.context.active_object
 
 
-def test_rigify_metarig_set_up_with_no_names_finds_the_head_the_spine_and_the_eyes(empty_scene, rigify):
+@pytest.mark.parametrize("kind", ["POINT", "SPHERE_CENTRE"])
+def test_rigify_metarig_set_up_with_no_names_finds_the_head_the_spine_and_the_eyes(empty_scene, rigify, kind):
     metarig = _metarig()
-    settings = _set_up_and_centre(empty_scene, metarig, (0, -1, 0))
+    settings = _set_up_and_centre(empty_scene, metarig, (0, -1, 0), kind=kind)
     assert (settings.eye_bone, settings.root_bone) == ("spine.006", "spine.001")
     camera = np.array(settings.camera.matrix_world)[:3, 3]
     eyes = [np.array(metarig.matrix_world @ metarig.data.bones[n].head_local) for n in ("eye.L", "eye.R")]
