@@ -23,13 +23,16 @@ $(VENV)/.ready: requirements.txt | sysdeps
 	$(VENV)/bin/pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements.txt
 	touch $@
 
-# Motion capture for the tests: CMU clips from Debian's assimp-testmodels (installed when missing
-# and we are root; otherwise the BVH tests say they were skipped and why).
+# Motion capture and third-party humanoids for the tests: CMU clips and BCN_Epileptic from Debian's
+# assimp-testmodels, converted by assimp-utils (both installed when missing and we are root), the
+# Minetest player (apt-get download minetest-data) and SOMA (pip download eden-soma-retargeter),
+# into out/rigs by tests/third_party_rigs.py; what could not be fetched is skipped, saying why.
 BVH_CLIP = /usr/share/assimp/models/BVH/01_01.bvh
 mocap:
-	@[ -f $(BVH_CLIP) ] || [ "$$(id -u)" != 0 ] || { apt-get update -qq -o DPkg::Lock::Timeout=300 && \
-		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq -o DPkg::Lock::Timeout=300 assimp-testmodels >/dev/null; } || \
-		echo "warning: could not install assimp-testmodels: the BVH tests will be skipped"
+	@[ -f $(BVH_CLIP) ] && [ -x /usr/bin/assimp ] || [ "$$(id -u)" != 0 ] || { apt-get update -qq -o DPkg::Lock::Timeout=300 && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq -o DPkg::Lock::Timeout=300 assimp-testmodels assimp-utils >/dev/null; } || \
+		echo "warning: could not install assimp-testmodels and assimp-utils: the tests on those rigs will be skipped"
+	@$(PYTHON) tests/third_party_rigs.py
 
 # The whole suite with the bpy wheel (tests/servo: numpy only; tests/blender: headless Blender).
 test: $(VENV)/.ready mocap

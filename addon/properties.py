@@ -138,6 +138,8 @@ class EyeServoRig(bpy.types.PropertyGroup):
     targets: CollectionProperty(type=EyeServoTarget)
     behavior: PointerProperty(type=EyeServoBehavior)
     active_target: IntProperty(name="Active Target", default=0, min=0)
+    found: StringProperty(name="Found", description="What Set Up Eye found on this rig and how it placed "
+                          "the eye camera (change the bones above and press Update Chain)")
     status: StringProperty(name="Status", description="The last problem found, in plain words (empty when all is well)")
     error_norm: FloatProperty(name="Image Error", default=0.0,
                               description="Norm of the image error at the last servo step (normalized image units)")

@@ -11,6 +11,7 @@ import bpy
 from ..addon.rig.bake import Bake, clear_baked_keys
 from ..addon.rig.errors import RigError
 from ..addon.rig.session import gain_note
+from ..addon.servo import convergence
 from .common import active_armature, armature_poll
 
 #: Seconds between two progress lines of a bake in background mode (a shorter bake prints none).
@@ -81,13 +82,20 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
 
     def _finish(self, context):
         bake = self._bake
+        settings = active_armature(context).eye_servo
+        kind, verdict = bake.verdict()
+        if kind == convergence.NOT_REDUCED:           # refused: nothing changes
+            bake.cancel()
+            settings.status = "Nothing baked: " + verdict
+            self.report({"ERROR"}, settings.status)
+            return {"CANCELLED"}
         try:
             bake.finish()
         except Exception as exc:
             return self._fail(context, exc)
-        note = gain_note(bake.session.law.gain, bake.dt)
-        active_armature(context).eye_servo.status = note
-        if note:
+        notes = [n for n in (gain_note(bake.session.law.gain, bake.dt), verdict) if n]
+        settings.status = "; ".join(notes)
+        for note in notes:
             self.report({"WARNING"}, note[0].upper() + note[1:])
         how = "own kinematics" if bake.use_model else "depsgraph: " + bake.blocker
         if bake.trajectory is not None:

@@ -13,8 +13,9 @@ from .common import ArmatureOperator, active_armature, armature_poll
 
 def _make_eye_camera(context, armature, bone_name, eyes):
     """A camera on ``bone_name`` at the eye (between the eyes when there are eye bones), looking where
-    the face looks at this frame, the image's up the world's up (``addon/rig/setup.py``)."""
-    world = eye_camera_world(armature, bone_name, eyes)
+    the face looks at this frame, the image's up the world's up (``addon/rig/setup.py``); and how
+    its place and direction were decided, in words."""
+    world, how = eye_camera_world(armature, bone_name, eyes)
     data = bpy.data.cameras.new(f"{armature.name} Eye")
     data.lens = 35.0
     data.clip_start = 0.01
@@ -26,7 +27,7 @@ def _make_eye_camera(context, armature, bone_name, eyes):
     camera.parent_bone = bone_name
     camera.matrix_parent_inverse = Matrix.Identity(4)
     camera.matrix_basis = camera_basis(armature, bone_name, world)
-    return camera
+    return camera, how
 
 
 class EYE_SERVO_OT_setup(bpy.types.Operator):
@@ -72,9 +73,10 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
             return {"CANCELLED"}
         settings = armature.eye_servo
         camera = settings.camera
+        placed = "the eye camera kept"
         if camera is None or camera.parent != armature or camera.parent_bone != eye:
             try:
-                camera = _make_eye_camera(context, armature, eye, eyes)
+                camera, placed = _make_eye_camera(context, armature, eye, eyes)
             except RigError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
@@ -88,8 +90,9 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
                 bpy.data.objects.remove(camera)
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        how = f" ({found.describe()})" if found is not None else ""
-        self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom{how}")
+        what = found.describe() if found is not None else f"head '{eye}', chain from '{root}' (as given)"
+        settings.found = f"{what}; {placed}"
+        self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom ({settings.found})")
         return {"FINISHED"}
 
 

@@ -33,6 +33,10 @@ class EYE_SERVO_PT_rig(EyeServoPanel, bpy.types.Panel):
                              text="Set Up Eye" if settings.camera is None else "Update Chain")
         op.eye_bone = settings.eye_bone
         op.root_bone = settings.root_bone
+        if settings.found:
+            box = layout.box()
+            for number, line in enumerate(wrap("Found: " + settings.found, 40)):
+                box.label(text=line, icon="VIEWZOOM" if number == 0 else "BLANK1")
 
 
 class EYE_SERVO_PT_chain(EyeServoPanel, bpy.types.Panel):

@@ -23,12 +23,13 @@ import numpy as np
 from mathutils import Matrix
 
 from .chain import build_chain
+from ..servo import convergence
 from .errors import RigError
 from .keys import remove_keys, replace_channel_keys, replace_keys
 from .layer import key_totals, layer_keys_target, remove_layer_keys
 from .live import ERROR_PROPERTY, baking, write_error_properties
 from .paths import bone_path, property_path
-from .pose import channel_table, rotation_data_path
+from .pose import PoseSnapshot, channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
 from .trajectory import CHECK_TOLERANCE, Trajectory, foreign_frame_handlers
 from .walk import MIN_REACH, leg_bones, leg_reach, step_feet, user_leg_keys, walk_bones
@@ -62,6 +63,7 @@ class Bake:
         scene, armature = self.scene, self.armature
         self.depsgraph_of = depsgraph_of          # () -> the evaluated depsgraph
         self.session = RigSession(armature, scene)
+        self.pose_before = PoseSnapshot(armature, self.session.chain.bones)   # what a cancel puts back
         self.frames = list(range(frame_start, frame_end + 1))
         self.original_frame = scene.frame_current
         self.blocker = "asked for the exact path" if exact else self.session.model_blocker()
@@ -287,6 +289,13 @@ class Bake:
         self._finalizer.detach()
         baking.discard(self.armature.as_pointer())
 
+    def verdict(self):
+        """``servo.convergence.verdict`` of the frames baked so far: (kind, plain message). Passive
+        perception looks from target to target by design: always OK."""
+        if self.perception is not None:
+            return convergence.OK, ""
+        return convergence.verdict([float(np.linalg.norm(e)) for e in self.errors])
+
     def finish(self):
         """Write the keys of the whole range and go back to the frame the bake started from."""
         try:
@@ -312,7 +321,9 @@ class Bake:
             self.walk = step_feet(self.scene, self.armature, frames)     # None when no legs are set
 
     def cancel(self):
+        """Give everything back as it was: no key changed, the pose the bake wrote undone."""
         self._release()
+        self.pose_before.restore()
         self.scene.frame_set(self.original_frame)
 
 

@@ -245,3 +245,25 @@ def _pose_indices(chain):
         found = [bones.find(name) for name in chain.bones]
         chain._pose_indices = found
     return found
+
+
+#: the channels of a pose bone that a bake may write (``PoseSnapshot``)
+POSE_CHANNELS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale")
+
+
+class PoseSnapshot:
+    """The raw channel values of some pose bones, to put back exactly (``restore``): what a
+    refused or cancelled bake leaves of the pose it wrote while it ran."""
+
+    def __init__(self, armature, bone_names):
+        self.armature = armature
+        self.values = {name: {channel: tuple(getattr(armature.pose.bones[name], channel)) for channel in POSE_CHANNELS}
+                       for name in bone_names}
+
+    def restore(self):
+        bones = self.armature.pose.bones
+        for name, channels in self.values.items():
+            bone = bones.get(name)
+            if bone is not None:
+                for channel, value in channels.items():
+                    setattr(bone, channel, value)

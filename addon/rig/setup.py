@@ -2,15 +2,21 @@
 (``find_chain``), where the face looks and where the eye camera goes (``eye_camera_world``).
 
 Names first, as Find Legs does: the usual names of Rigify, Mixamo (``mixamorig:``), CMU/BVH,
-VRM/glTF humanoids, MakeHuman, SOMA and Auto-Rig Pro, compared without prefix, case or punctuation.
-Where the names say nothing, the hierarchy: from the bone with the most descendants, the chain that
-keeps to the body's centre line (at every branching, the child that is not one of a mirrored pair)
-up to the bone that reaches highest at the current frame (the head: past it lie a face or a jaw).
+VRM/glTF humanoids, MakeHuman, SOMA and Auto-Rig Pro, compared without prefix, case or punctuation;
+with no head bone, a neck that carries the face bones (BCN_Epileptic's ``B_Neck``). Where the names
+say nothing, the hierarchy: from the bone with the most descendants, the chain that keeps to the
+body's centre line (at every branching, the child that is not one of a mirrored pair) up to the
+bone that reaches highest at the current frame (the head: past it lie a face or a jaw).
 
 Where the face looks is decided in the world, at the current frame (not from the armature's local
 axes or the rest pose): from the left/right pairs the rig has (eyes, shoulders, upper arms, thighs,
 feet; named sides) and the world's up, forward = (left - right) x up, turned around for a mirrored
 rig; with no pair, the feet's direction; with no foot either, the armature's -Y.
+
+The camera goes between the eye bones; without them, at the eyes estimated in the mesh skinned to
+the head and its face bones (``EYE_HEIGHT_IN_HEAD``, ``EYE_DEPTH_IN_HEAD``), or from the stature when
+no mesh is (``EYES_BELOW_CROWN``, ``EYES_IN_FRONT``): within 2.4 cm of the true eyes on SOMA,
+BCN_Epileptic and Rigify (tests/blender/test_third_party_rigs.py, test_setup.py).
 """
 
 import re
@@ -27,6 +33,8 @@ _RIGHT = re.compile(r"(^|[^a-z])(r|right)([^a-z]|$)|^right|right$")
 HEAD_NAMES = ("head", "spine006", "jbipchead", "cheadx", "headx", "headm", "headjnt", "jhead")
 #: of the hips (the chain starts at the bone above them)
 HIPS_NAMES = ("hips", "hip", "pelvis", "jbipchips", "crootx", "rootx", "hipsm", "spine")
+#: words that make a centre-line bone the hips wherever they stand in its name (B_Root_Pelvis_T)
+HIPS_WORDS = ("hips", "pelvis")
 #: words of paired bones that show the body's sides, most telling first
 SIDE_WORDS = ("eye", "shoulder", "clavicle", "upperarm", "arm", "thigh", "upleg", "foot")
 _NOT_AN_EYE = ("lid", "brow", "lash", "target", "socket", "ctrl", "track", "mch", "org", "def")
@@ -135,6 +143,9 @@ def find_chain(armature):
         head = named[-1] if named else (common[-1] if common else None)
     if head is None:
         head = next((by_compact[n] for n in HEAD_NAMES if n in by_compact), None)
+    if head is None:            # no head bone: a neck that carries the face bones (BCN_Epileptic's B_Neck)
+        necks = [b for b in bones if "neck" in _compact(b.name) and len(b.children) >= 2]
+        head = max(necks, key=lambda b: len(_ancestors(b))) if necks else None
     path = _ancestors(head) if head is not None else None
     if path is None or len(path) < 2:
         how = "hierarchy"
@@ -147,7 +158,9 @@ def find_chain(armature):
         head = path[-1]
         if len(path) < 2:
             raise RigError(f"'{armature.name}' has no chain of bones from the hips to a head: give the eye and root bones")
-    hips = next((b for b in path[:-1] if _compact(b.name) in HIPS_NAMES), path[0])
+    hips = next((b for b in path[:-1] if _compact(b.name) in HIPS_NAMES), None)
+    if hips is None:
+        hips = next((b for b in reversed(path[:-1]) if any(w in _compact(b.name) for w in HIPS_WORDS)), path[0])
     index = path.index(hips)
     root = path[index + 1] if index + 1 < len(path) - 1 else hips
     return FoundChain(head.name, root.name, (eyes[0].name, eyes[1].name) if eyes else None, how)
@@ -169,8 +182,8 @@ def _world_head(armature, pose_bone):
 
 
 def face_frame(armature):
-    """(forward, up) unit vectors in the world at the current frame: where the face looks (see the
-    module docstring) and the world's up made square to it."""
+    """(forward, up, cue) at the current frame: unit vectors in the world, where the face looks (see
+    the module docstring) and the world's up made square to it; ``cue`` says what told it."""
     pose = armature.pose.bones
     bones = list(armature.data.bones)
     world_up = np.array([0.0, 0.0, 1.0])
@@ -185,6 +198,7 @@ def face_frame(armature):
         across -= (across @ world_up) * world_up
         if np.linalg.norm(across) > 1e-6:
             lateral = across / np.linalg.norm(across) * (-1.0 if mirrored else 1.0)
+            cue = f"the {word} pair {pair[0].name} / {pair[1].name}" + (" (mirrored rig)" if mirrored else "")
             break
     if lateral is not None:
         forward = np.cross(lateral, world_up)
@@ -195,33 +209,92 @@ def face_frame(armature):
             pb = pose[bone.name]
             forward += np.array(armature.matrix_world @ pb.tail) - np.array(armature.matrix_world @ pb.head)
         forward -= (forward @ world_up) * world_up
+        cue = "the feet"
         if np.linalg.norm(forward) < 1e-6:
             forward = np.array(armature.matrix_world.to_3x3() @ Vector((0.0, -1.0, 0.0)))
             forward -= (forward @ world_up) * world_up
+            cue = "the armature's -Y (no left/right pair, no feet)"
     if np.linalg.norm(forward) < 1e-9:
         raise RigError(f"cannot tell where '{armature.name}' faces (it lies flat): stand it up at this frame")
     forward /= np.linalg.norm(forward)
-    return forward, world_up
+    return forward, world_up, cue
+
+
+#: where the eyes sit in the mesh of a head and its face bones: this share of the way up from its
+#: lowest to its highest vertex and from its back to its front (SOMA's 0.52, 0.77; BCN_Epileptic's 0.62, 0.85)
+EYE_HEIGHT_IN_HEAD, EYE_DEPTH_IN_HEAD = 0.57, 0.8
+#: without a mesh: the eyes this share of the stature below the crown (the highest tail of the head and
+#: the bones below it) and in front of the head bone's middle (SOMA's 0.061, 0.031; Rigify's 0.042, 0.049)
+EYES_BELOW_CROWN, EYES_IN_FRONT = 0.052, 0.04
+
+
+def _head_vertices(armature, bone_names):
+    """World positions (k, 3) at the current frame of the vertices of meshes deformed by ``armature``
+    that follow ``bone_names`` (weight above one half), or None when no mesh is skinned to them."""
+    import bpy
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    found = []
+    for mesh in bpy.context.scene.objects:
+        if mesh.type != "MESH" or not any(m.type == "ARMATURE" and m.object == armature for m in mesh.modifiers):
+            continue
+        groups = {mesh.vertex_groups[n].index for n in bone_names if n in mesh.vertex_groups}
+        if not groups:
+            continue
+        evaluated = mesh.evaluated_get(depsgraph)
+        vertices = evaluated.data.vertices
+        if len(vertices) != len(mesh.data.vertices):     # a modifier changed the topology: no match
+            continue
+        world = evaluated.matrix_world
+        for vertex in mesh.data.vertices:
+            if any(g.group in groups and g.weight > 0.5 for g in vertex.groups):
+                found.append(tuple(world @ vertices[vertex.index].co))
+    return np.array(found) if len(found) >= 8 else None
+
+
+def eye_position(armature, head, forward, up):
+    """(position, how): where the eyes of a rig with no eye bones are, at the current frame: in the head's mesh
+    (``EYE_HEIGHT_IN_HEAD``, ``EYE_DEPTH_IN_HEAD``, centred across) when a mesh is skinned to the
+    head bone or the bones below it; else from the stature (``EYES_BELOW_CROWN``, ``EYES_IN_FRONT``)."""
+    pose = armature.pose.bones
+    world = armature.matrix_world
+    head_bone = pose[head]
+    names = [head] + [b.name for b in head_bone.children_recursive]
+    vertices = _head_vertices(armature, names)
+    if vertices is not None:
+        centre = vertices.mean(axis=0)
+        height, depth = vertices @ up, vertices @ forward
+        return (centre - (centre @ up) * up - (centre @ forward) * forward
+                + (height.min() + EYE_HEIGHT_IN_HEAD * np.ptp(height)) * up
+                + (depth.min() + EYE_DEPTH_IN_HEAD * np.ptp(depth)) * forward), "in the head's mesh"
+    points = np.array([tuple(world @ b.head) for b in pose] + [tuple(world @ b.tail) for b in pose])
+    heights = points @ up
+    crown = max(float(np.array(world @ b.tail) @ up) for b in [head_bone] + list(head_bone.children_recursive))
+    stature = crown - heights.min()
+    middle = np.array(world @ ((head_bone.head + head_bone.tail) / 2.0))
+    middle = middle - (middle @ up) * up
+    return middle + (crown - EYES_BELOW_CROWN * stature) * up + EYES_IN_FRONT * stature * forward, "from the stature"
 
 
 def eye_camera_world(armature, eye, eyes=None):
-    """The eye camera's world matrix at the current frame: between the eyes' centres (the heads of the
-    eye bones) when there are eye bones, else at the middle of the ``eye`` bone; looking where the
-    face looks (``face_frame``), the image's up the world's up."""
+    """(world matrix, how) of the eye camera at the current frame: between the eyes' centres (the heads
+    of the eye bones) when there are eye bones, else where ``eye_position`` puts the eyes of the head
+    ``eye``; looking where the face looks (``face_frame``), the image's up the world's up. ``how``
+    says, in words, what decided the place and the direction."""
     pose = armature.pose.bones
-    forward, up = face_frame(armature)
+    forward, up, cue = face_frame(armature)
     if eyes:
         position = 0.5 * (_world_head(armature, pose[eyes[0]]) + _world_head(armature, pose[eyes[1]]))
+        place = "between the eye bones"
     else:
-        bone = pose[eye]
-        position = np.array(armature.matrix_world @ ((bone.head + bone.tail) / 2.0))
+        position, place = eye_position(armature, eye, forward, up)
+        place = "at the eyes estimated " + place
     z = -forward                                                  # a camera looks down its -Z
     x = np.cross(up, z)
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     world = np.eye(4)
     world[:3, 0], world[:3, 1], world[:3, 2], world[:3, 3] = x, y, z, position
-    return Matrix(world.tolist())
+    return Matrix(world.tolist()), f"camera {place}, facing as told by {cue}"
 
 
 def camera_basis(armature, bone_name, camera_world):

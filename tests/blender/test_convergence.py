@@ -245,3 +245,37 @@ def test_limits_bind_the_task_is_scaled_and_still_converges(rig, kinds, method, 
     scaled = [r for r in results if r.task_scale < 1.0]
     assert all(0.0 <= r.task_scale <= 1.0 for r in results)
     assert norms[-1] < 2e-3, (norms[-1], len(scaled))
+
+
+def test_a_target_that_moves_with_the_head_is_refused_and_nothing_changes(empty_scene):
+    """No law can reduce this error: the ball is parented to the eye camera, 20 cm to its side."""
+    from addon.rig.keys import channel_key_state
+    from rigs import rig_with_ball
+    armature, camera, ball = rig_with_ball(empty_scene)
+    ball.parent = camera
+    ball.matrix_parent_inverse = Matrix.Identity(4)
+    ball.location = (0.2, 0.0, -1.0)
+    bpy.context.view_layer.update()
+    keys = channel_key_state(armature)
+    pose = [tuple(b.matrix_basis.col[c]) for b in armature.pose.bones for c in range(4)]
+    with pytest.raises(RuntimeError, match="Nothing baked: the image error did not come down"):
+        bpy.ops.eye_servo.bake(frame_start=1, frame_end=30)       # (an operator's ERROR, in background)
+    status = armature.eye_servo.status
+    assert status.startswith("Nothing baked: the image error did not come down"), status
+    assert "the target moves with the head" in status
+    assert channel_key_state(armature).keys() == keys.keys()
+    assert [tuple(b.matrix_basis.col[c]) for b in armature.pose.bones for c in range(4)] == pose
+    assert "eye_servo_error" not in armature.keys()
+
+
+def test_a_bake_too_short_for_its_gain_finishes_and_says_the_error_left(empty_scene):
+    from rigs import rig_with_ball
+    armature, _, _ = rig_with_ball(empty_scene)
+    armature.eye_servo.gain = 0.5                       # 10 frames at 30 fps: 15 % of the way
+    assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=10) == {"FINISHED"}
+    status = armature.eye_servo.status
+    assert status.startswith("the image error is still "), status
+    assert f"{armature.eye_servo.error_norm:.3g} at the last frame" in status
+    armature.eye_servo.gain = 6.0                       # the same scene, converged: nothing to say
+    assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=60) == {"FINISHED"}
+    assert armature.eye_servo.status == "" and armature.eye_servo.error_norm < 0.01

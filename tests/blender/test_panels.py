@@ -131,3 +131,19 @@ def test_every_operator_is_in_a_menu_so_menu_search_finds_it():
         assert f'"eye_servo.{name}"' in source, name
     assert "_draw_tools" in [d.__name__ for d in bpy.types.VIEW3D_MT_object._dyn_ui_initialize()]
     assert "_draw_tools" in [d.__name__ for d in bpy.types.VIEW3D_MT_pose._dyn_ui_initialize()]
+
+
+def test_the_rig_panel_shows_what_set_up_eye_found_and_the_bones_stay_editable(empty_scene, rigify):
+    scene = empty_scene
+    bpy.ops.object.armature_human_metarig_add()
+    metarig = bpy.context.active_object
+    assert bpy.ops.eye_servo.setup() == {"FINISHED"}
+    found = metarig.eye_servo.found
+    assert found == ("head 'spine.006', chain from 'spine.001', eyes eye.L and eye.R (found by names); camera "
+                     "between the eye bones, facing as told by the eye pair eye.L / eye.R"), found
+    text = " ".join(all_labels(metarig, scene))
+    assert "Found: head 'spine.006'" in text and "eye.L / eye.R" in text
+    metarig.eye_servo.root_bone = "spine.003"                 # the user changes it: Update Chain keeps it
+    assert bpy.ops.eye_servo.setup(eye_bone="spine.006", root_bone="spine.003") == {"FINISHED"}
+    assert metarig.eye_servo.root_bone == "spine.003"
+    assert metarig.eye_servo.found == ("head 'spine.006', chain from 'spine.003' (as given); the eye camera kept")

@@ -99,8 +99,9 @@ def test_a_cmu_skeleton_set_up_with_no_names_looks_out_of_its_face(bvh):
     expected = np.cross(across, (0, 0, 1))
     clip = channel_key_state(armature)
     settings = _set_up_and_centre(scene, armature, expected, distance=6.0, layer=True)
+    after = channel_key_state(armature)
     for channel, rows in clip.items():                       # the clip's own keys, byte for byte
-        assert channel_key_state(armature)[channel].tobytes() == rows.tobytes(), channel
+        assert after[channel].tobytes() == rows.tobytes(), channel
     assert (settings.eye_bone, settings.root_bone) == ("Head", "LowerBack")
 
 
@@ -127,3 +128,15 @@ def test_with_names_that_say_nothing_the_centre_line_of_the_hierarchy_is_found(e
         metarig.data.bones[old].name = new
     settings = _set_up_and_centre(empty_scene, metarig, (0, -1, 0))
     assert (settings.eye_bone, settings.root_bone) == (renamed["spine.006"], renamed["spine.001"])
+
+
+def test_rigify_metarig_without_eye_bones_puts_the_camera_where_the_eyes_are(empty_scene, rigify):
+    """No mesh, no eye bones (renamed so that nothing tells): the eyes from the stature, within 3 cm."""
+    metarig = _metarig()
+    for side in "LR":
+        metarig.data.bones[f"eye.{side}"].name = f"ball_{'ab'['LR'.index(side)]}"
+    assert bpy.ops.eye_servo.setup() == {"FINISHED"}
+    bpy.context.view_layer.update()
+    camera = np.array(metarig.eye_servo.camera.matrix_world)[:3, 3]
+    truth = sum(np.array(metarig.matrix_world @ metarig.data.bones[n].head_local) for n in ("ball_a", "ball_b")) / 2
+    assert np.linalg.norm(camera - truth) < 0.03, camera - truth
