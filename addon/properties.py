@@ -82,6 +82,14 @@ class EyeServoBehavior(bpy.types.PropertyGroup):
                           description="The state machine's data (stack, timers, seen targets), as JSON; empty: start afresh")
 
 
+GAZE_STYLES = [
+    ("HUMAN", "Human", "The eye lands on the target first along a saccade's time course (its duration grows with "
+                       "the shift), then comes back to the middle of its range while the head and trunk take over"),
+    ("PAPER", "Paper", "The paper's plain law: the image error decreases as exp(-gain t), the chain shares the shift "
+                       "by the weights alone"),
+]
+
+
 class EyeServoRig(bpy.types.PropertyGroup):
     """The Eye Servo settings of one armature."""
 
@@ -94,6 +102,12 @@ class EyeServoRig(bpy.types.PropertyGroup):
     gain: FloatProperty(name="Gain", default=3.0, min=0.01, soft_max=20.0, unit="NONE",
                         description="How fast the image error decreases (lambda, per second): the error shrinks as exp(-gain * t). "
                                     "A frame can do at most the whole error: above the frame rate the servo uses the frame rate")
+    gaze_style: EnumProperty(name="Gaze", items=GAZE_STYLES, default="HUMAN",
+                             description="How a gaze shift moves: as a person's (the eye lands first along a saccade's "
+                                         "time course, then recentres while the head takes over) or as the paper's plain law")
+    recentre_rate: FloatProperty(name="Eye Recentring", default=3.0, min=0.0, soft_max=10.0, unit="NONE",
+                                 description="Human gaze: how fast the eye comes back to the middle of its range while the "
+                                             "gaze holds (per second; the head and trunk take over the gaze). 0: never")
     limit_method: EnumProperty(name="Joint Limits", items=LIMIT_METHODS, default="REDUNDANCY",
                                description="How joints are kept away from the limits of their Limit Rotation constraints")
     rho: FloatProperty(name="Zone", default=0.1, min=0.01, max=0.45, subtype="FACTOR",

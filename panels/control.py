@@ -16,6 +16,9 @@ class EYE_SERVO_PT_control(EyeServoPanel, bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         col = layout.column()
+        col.prop(settings, "gaze_style")
+        if settings.gaze_style == "HUMAN":
+            col.prop(settings, "recentre_rate")
         col.prop(settings, "gain")
         note = gain_note(settings.gain, frame_time_step(context.scene))
         if note:                                           # more than a frame can do: say what is used

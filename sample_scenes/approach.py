@@ -65,6 +65,7 @@ def build_approach(strategy="TWO_PHASE"):
     if bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="root") != {"FINISHED"}:
         raise RuntimeError(f"eye_servo.setup failed: {armature.eye_servo.status}")
     settings = armature.eye_servo
+    settings.gaze_style = "PAPER"                  # the paper's locomotion (4.2), with the paper's law
     settings.use_root_translation = True
     settings.walk_speed = WALK_SPEED
     settings.step_length = STEP_LENGTH

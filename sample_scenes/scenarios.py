@@ -142,6 +142,7 @@ def set_up_eye(armature, camera):
     armature.eye_servo.camera = camera
     if bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="abdomen") != {"FINISHED"}:
         raise RuntimeError(f"eye_servo.setup failed: {armature.eye_servo.status}")
+    armature.eye_servo.gaze_style = "PAPER"        # the paper's experiments, with the paper's law
 
 
 def add_target(armature, obj, kind):

@@ -14,6 +14,7 @@ Location on the root bounds its translations. ``check_even_scale`` refuses a cha
 joints would not move the eye rigidly (uneven or sheared scales), as J (eq. 5) assumes.
 """
 
+import re
 from dataclasses import dataclass, field
 from typing import List
 
@@ -54,10 +55,23 @@ class Chain:
     max_velocity: np.ndarray
     weights: np.ndarray
     rotation_modes: List[str] = field(default_factory=list)
+    eye_joint: bool = False                # the eye bone is an eye of its own, not the head (``is_eye_bone``)
 
     @property
     def size(self):
         return len(self.dofs)
+
+    @property
+    def eye_mask(self):
+        """(n,) bool: the DoFs of the eye bone when it is an eye joint (none otherwise)."""
+        last = len(self.bones) - 1
+        return np.array([self.eye_joint and d.bone == last and d.kind == "ROTATION" for d in self.dofs], dtype=bool)
+
+    @property
+    def eye_centre(self):
+        """(n,) the middle of each DoF's range (0 where a side is unlimited): where the eye recentres."""
+        finite = np.isfinite(self.lower) & np.isfinite(self.upper)
+        return np.where(finite, 0.5 * (np.where(finite, self.lower, 0.0) + np.where(finite, self.upper, 0.0)), 0.0)
 
     def labels(self):
         return [d.label(self) for d in self.dofs]
@@ -81,6 +95,13 @@ def q_order(pose_bone):
     if pose_bone.rotation_mode in EULER_ORDERS:
         return pose_bone.rotation_mode
     return "XYZ"
+
+
+def is_eye_bone(names):
+    """Whether the last of the chain's bone ``names`` is an eye of its own (its name says eye: ``eye``,
+    ``eye.L``, ``LeftEye``, ``B_Eye_Left``), not the head that carries the camera."""
+    plain = re.sub(r"[^a-z]", "", names[-1].rsplit(":", 1)[-1].lower())
+    return len(names) > 1 and "eye" in plain and not any(w in plain for w in ("lid", "brow", "lash", "socket"))
 
 
 def bone_chain(armature, root_bone, eye_bone):
@@ -296,7 +317,7 @@ def build_chain(armature, settings):
     if not dofs:
         raise RigError(f"the chain {names[0]} -> {names[-1]} has no free rotation axis (all locked)")
     return Chain(armature, camera, names, orders, dofs, np.array(lower), np.array(upper),
-                 np.array(speeds), np.array(weights), modes)
+                 np.array(speeds), np.array(weights), modes, is_eye_bone(names))
 
 
 def settings_speed(settings, index, count):

@@ -9,12 +9,16 @@ the law's settings) and steps the servo: task from the targets, H = L J, q' from
   valid when nothing the servo reads depends on the chain's own pose (``model_blocker``).
 """
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
+from ..servo.features.torsion import TORSION_ROW, torsion
+from ..servo.gaze_shift import GazeShift
+from ..servo.recentre import recentre_velocity
 from .chain import build_chain, check_even_scale
 from .errors import RigError
 from .keys import fcurves_of
@@ -126,6 +130,32 @@ def _ik_reach(armature, names):
     return None
 
 
+def _hold_torsion(walk, R_wc, J, weights, rate):
+    """``walk`` plus the joint velocity that brings the eye's torsion back to 0 at ``rate`` (1/s)
+    (``servo/features/torsion.py``): a secondary task, so only what the gaze task leaves free of
+    the eye's roll is used (points and spheres leave it free; a polygon fixes it itself)."""
+    tau = torsion(R_wc)
+    if tau is None:
+        return walk
+    row = TORSION_ROW @ J
+    spread = weights * weights * row
+    size = float(row @ spread)
+    if size <= 1e-12:
+        return walk
+    z = spread * (-rate * tau / size)
+    return z if walk is None else walk + z
+
+
+#: Human gaze: frames longer than this (seconds; below 10 frames a second) cannot show a saccade, whose
+#: linear steps would then be too large: the paper's plain law servoes them
+HUMAN_LONGEST_FRAME = 0.1
+#: Human gaze: the eye's torsion comes back to 0 at this rate (1/s), in the gaze task's null space
+TORSION_RATE = 10.0
+#: Human gaze: how readily the head and trunk move against the eye during a shift (their weights times
+#: this): the eye lands first and takes most of the shift (bench/motion.py), then recentres.
+HEAD_PROPENSITY = 0.15
+
+
 class RigSession:
     """The servo of one armature: chain, limits, law settings and the moving-target estimate."""
 
@@ -147,6 +177,12 @@ class RigSession:
             raise RigError(str(exc)) from None
         self.intrinsics = intrinsics_of(self.chain.camera, scene)
         self.motion = TargetMotion() if settings.feedforward else None
+        self.human = settings.gaze_style == "HUMAN"
+        self.shift = GazeShift()                  # the human gaze shift under way (its reference)
+        self._tracking = {}                       # dt -> the law that tracks the shift's reference in one frame
+        self.weights = self.chain.weights
+        if self.human and self.chain.eye_joint:   # the eye leads: the rest of the chain is slower to move
+            self.weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * self.chain.weights
         self.spheres = SphereCache()
         self.model = None
         # Walking toward a sphere target: the two-phase strategy (servo/approach.py)
@@ -223,8 +259,29 @@ class RigSession:
         return ChainState.read(self.chain)
 
     def reset_motion(self):
+        """Forget the target's motion and the gaze shift under way (another target, a jump in time)."""
         if self.motion is not None:
             self.motion.reset()
+        self.shift.reset()
+
+    def _human_gaze(self, error, q, dt):
+        """(error, law, recentring velocity) of the human gaze: the error against the shift's reference,
+        tracked in one frame while the shift is under way (``servo/gaze_shift.py``); the eye's
+        recentring once it has landed (``servo/recentre.py``). The paper's gaze: (error, law, None)."""
+        law, centring = self.law, None
+        if self.human and dt <= HUMAN_LONGEST_FRAME:
+            under_way = self.shift.start_error is None or self.shift.active
+            error = self.shift.reference(error, dt, max(1, error.size // 2))
+            if under_way:
+                law = self._tracking.get(dt)
+                if law is None:                 # in one frame; GRADIENT's term (eq. 8) scales with the gain: not with this one
+                    tracking = max(self.law.gain, 1.0 / dt)
+                    law = self._tracking[dt] = replace(self.law, gain=tracking,
+                                                       alpha=self.law.alpha * effective_gain(self.law.gain, dt) / tracking)
+            rate = self.settings.recentre_rate
+            if rate > 0.0 and self.chain.eye_joint and not under_way:     # once the eye has landed
+                centring = recentre_velocity(q, self.chain.eye_centre, self.chain.eye_mask, effective_gain(rate, dt))
+        return error, law, centring
 
     def check_frames(self, depsgraph):
         """``chain.check_even_scale`` on the depsgraph's chain (the own kinematics call it once, when
@@ -285,9 +342,12 @@ class RigSession:
         H = interaction @ J
         own = q if motion_q is None else motion_q
         velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
+        error, law, centring = self._human_gaze(error, q, dt)
+        if self.human and dt <= HUMAN_LONGEST_FRAME:
+            walk = _hold_torsion(walk, R_wc, J, self.weights, effective_gain(TORSION_RATE, dt))
         try:
-            result = servo_step(H, error, q, dt, self.limits, self.law, self.chain.weights, velocity, walk,
-                                self.reach_weights)
+            result = servo_step(H, error, q, dt, self.limits, law, self.weights, velocity, walk,
+                                self.reach_weights, centring, self.chain.eye_mask)
         except ServoError as exc:
             raise RigError(str(exc)) from None
         new_state = state.copy()

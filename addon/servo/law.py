@@ -171,8 +171,12 @@ def _weight_scale(weights, n):
     return scale
 
 
+#: ``servo_step``'s ``secondary_joints``: the most the projected secondary task is scaled up by
+MAX_SECONDARY_BOOST = 20.0
+
+
 def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=None, feature_velocity=None,
-               secondary_velocity=None, reach_weights=None):
+               secondary_velocity=None, reach_weights=None, boosted_velocity=None, boosted_joints=None):
     """Joint velocity q' for one step of length dt (see the module docstring).
 
     ``secondary_velocity`` z (n,): a joint velocity wanted by a secondary task; only its
@@ -180,6 +184,11 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     ``reach_weights`` (n,): how much each joint's motion counts toward ``weak_reach`` (None: all 1).
     The rig layer gives 0 to the root's translations: a weak direction that walks the eye (a sphere's
     size seen from far) stays linear over metres and is bounded by the walk speed alone.
+    ``boosted_velocity`` z_b (n,), about the joints ``boosted_joints`` (n,) bool (the eyes that
+    recentre): one more secondary task. The weighted projection keeps only part of z_b on those
+    joints (the rest of the chain moves instead, in proportion to its weights); its projection is
+    scaled up (at most ``MAX_SECONDARY_BOOST`` times) so that its part on them goes at the rate z_b
+    asked for.
     """
     if limits is None:
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
@@ -200,16 +209,21 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     if scale is not None:
         primary *= scale
 
-    wanted = None                                          # the caller's secondary task, in Ker J1
-    if secondary_velocity is not None:
-        z = np.asarray(secondary_velocity, dtype=float)
+    wanted = None                                          # the caller's secondary tasks, in Ker J1
+    for z, joints in ((secondary_velocity, None), (boosted_velocity, boosted_joints)):
+        if z is None:
+            continue
+        z = np.asarray(z, dtype=float)
         if z.shape != (n,) or not math.isfinite(float(z.sum())):
             raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
         if m < n:                                          # weighted projector D P D^-1 on Ker J1
             unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
-            wanted = split.project(unscaled)
+            projected = split.project(unscaled)
             if scale is not None:
-                wanted *= scale
+                projected *= scale
+            if joints is not None:
+                projected *= _secondary_boost(z, projected, joints)
+            wanted = projected if wanted is None else wanted + projected
 
     candidate = primary if wanted is None else primary + wanted
     x = q.tolist()
@@ -249,6 +263,15 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
                                                     velocity, s, saturated)
     return StepResult(velocity, s, m, critical, saturated, bent, split.weak, gain)
+
+
+def _secondary_boost(z, wanted, joints):
+    """The factor (1 to MAX_SECONDARY_BOOST) that brings the projected z's part on ``joints`` up to z's."""
+    asked = z[joints]
+    done = float(asked @ wanted[joints])
+    if done <= 0.0:
+        return 1.0
+    return min(max(float(asked @ asked) / done, 1.0), MAX_SECONDARY_BOOST)
 
 
 #: Below this task scale the limits have all but stopped the task along its direction: a step that

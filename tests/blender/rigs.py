@@ -4,7 +4,7 @@ import math
 
 import bmesh
 import bpy
-from mathutils import Matrix, Vector
+from mathutils import Matrix
 
 
 def add_test_rig(scene, modes=("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), name="Rig"):

@@ -77,7 +77,7 @@ def test_target_on_the_camera_centre(empty_scene):
 @pytest.mark.parametrize("kind", ["IK", "COPY_ROTATION", "DAMPED_TRACK"])
 def test_bone_driven_by_another_constraint(empty_scene, kind):
     armature, camera, ball = rig_with_ball(empty_scene)
-    constraint = armature.pose.bones["neck"].constraints.new(kind)
+    armature.pose.bones["neck"].constraints.new(kind)
     refused(bpy.ops.eye_servo.bake, "bone 'neck' has a", armature)
 
 

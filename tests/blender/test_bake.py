@@ -7,7 +7,7 @@ import pytest
 from bpy_extras.object_utils import world_to_camera_view
 
 from addon.rig.keys import channel_key_state, read_keys
-from rigs import add_ball, add_test_rig, rig_with_ball
+from rigs import rig_with_ball
 
 
 def view_fraction(scene, camera, obj):

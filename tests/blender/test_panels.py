@@ -6,7 +6,6 @@ from unittest.mock import MagicMock
 
 import bpy
 import numpy as np
-import pytest
 
 from rigs import rig_with_ball
 
@@ -103,7 +102,6 @@ def test_overlay_geometry_puts_desired_and_current_in_the_frame(empty_scene):
 
 def test_add_armature_eye_servo_humanoid_adds_a_rig_ready_to_servo(empty_scene):
     """Add > Armature > Eye Servo Humanoid: a user without a character can try the add-on at once."""
-    import numpy as np
     from rigs import add_ball
     scene = empty_scene
     scene.cursor.location = (1.0, 2.0, 0.0)

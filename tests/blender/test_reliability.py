@@ -3,7 +3,6 @@ need escaping in data paths, linked data, the gain against the frame rate, non-f
 animation renders, negative frame ranges and bad stored state."""
 
 import math
-import os
 
 import bpy
 import numpy as np
@@ -99,7 +98,7 @@ def _link_character(path):
 
 
 def test_a_linked_rig_is_refused_in_plain_words_and_nothing_changes(empty_scene, tmp_path):
-    scene = _link_character(_library_with_rig(tmp_path))
+    _link_character(_library_with_rig(tmp_path))
     rig = bpy.data.objects["Rig"]
     assert rig.library is not None
     bpy.context.view_layer.objects.active = rig

@@ -11,7 +11,7 @@ from addon.rig.kinematics import camera_frame, chain_jacobian, ChainModel
 from addon.rig.pose import ChainState
 from addon.rig.session import evaluated_chain
 from addon.rig.targets import intrinsics_of
-from addon.servo import BLENDER_TO_CAMERA, project
+from addon.servo import project
 from rigs import add_test_rig
 
 

@@ -9,7 +9,7 @@ from addon.servo import (
     point_to_point, polygon_to_polygon, sphere_to_circle, sphere_to_point, stack_tasks,
 )
 from addon.servo.features import circle_feature, cylinder_feature, line_feature, sphere_feature
-from synthetic import Chain, in_front_of, numeric_interaction, random_unit, relative_error, run_servo
+from synthetic import Chain, in_front_of, numeric_interaction, relative_error, run_servo
 
 DT, GAIN = 1 / 30, 3.0
 
