@@ -31,7 +31,7 @@ functions (wrapped in place) and a cProfile of one of our bakes on the sample ri
 (``--profile=rigify``: on the metarig; both options may be given). ``--cases=a,b`` runs those Rigify
 cases only, besides the sample rig and the point case.
 
-    .venv/bin/python bench/bake.py [--profile] [--profile=rigify] [--cases=point,polygon]
+    .venv/bin/python bench/bake.py [--profile] [--profile=rigify] [--cases=point,polygon] [--style=PAPER]
 """
 
 import contextlib
@@ -48,6 +48,8 @@ if ROOT not in sys.path:
 import bpy  # noqa: E402
 
 FRAMES = (1, 250)
+#: the gaze style of our rigs (``--style=PAPER``: the paper's plain law; default: the add-on's default)
+STYLE = next((a.split("=", 1)[1] for a in sys.argv[1:] if a.startswith("--style=")), None)
 RUNS = 5
 #: Per rig: why our bake changed frame every frame (None: it did not).
 FRAME_REASONS = {}
@@ -272,6 +274,8 @@ def build_rigify_scene(servo=True, case="point"):
     bpy.context.view_layer.objects.active = armature
     if bpy.ops.eye_servo.setup(eye_bone=RIGIFY_EYE, root_bone=RIGIFY_ROOT) != {"FINISHED"}:
         raise SystemExit("eye_servo.setup failed on the metarig")
+    if STYLE:
+        armature.eye_servo.gaze_style = STYLE
     camera = armature.eye_servo.camera
     # The ball at the sample's offsets from its eye (the camera: the head bone's middle here)
     bone = armature.data.bones[RIGIFY_EYE]
@@ -332,6 +336,8 @@ def build_scene(servo=True, rig=SAMPLE, case="point"):
     if servo:
         armature.eye_servo.camera = camera
         bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="abdomen")
+        if STYLE:
+            armature.eye_servo.gaze_style = STYLE
         ball.select_set(True)
         bpy.ops.eye_servo.target_add(kind="POINT")
         ball.select_set(False)
@@ -682,6 +688,7 @@ def main():
         if case != "point":
             others.append(Result(RIGIFY, case, floor=False))
             print(others[-1].line(), flush=True)
+    print(f"# gaze style: {STYLE or 'the default (HUMAN)'}")
     print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     for line in sample.details():

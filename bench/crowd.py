@@ -76,6 +76,8 @@ def build_crowd(side, rigs):
         armature.eye_servo.camera = camera
         if bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="abdomen") != {"FINISHED"}:
             raise SystemExit(f"eye_servo.setup failed on {armature.name}")
+        if bench.STYLE:
+            armature.eye_servo.gaze_style = bench.STYLE
         ball.select_set(True)
         if bpy.ops.eye_servo.target_add(kind="POINT") != {"FINISHED"}:
             raise SystemExit(f"eye_servo.target_add failed on {armature.name}")

@@ -90,7 +90,7 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
                 bpy.data.objects.remove(camera)
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        what = found.describe() if found is not None else f"head '{eye}', chain from '{root}' (as given)"
+        what = found.describe() if found is not None else f"eye bone '{eye}', chain from '{root}' (as given)"
         settings.found = f"{what}; {placed}"
         self.report({"INFO"}, f"Eye on '{eye}', chain {root} -> {eye}: {chain.size} degrees of freedom ({settings.found})")
         return {"FINISHED"}

@@ -50,6 +50,7 @@ def main(out):
     bpy.context.view_layer.objects.active = armature
     armature.eye_servo.camera = camera
     bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="abdomen")
+    armature.eye_servo.gaze_style = "PAPER"        # the paper's plain law: its Figure 4
     ball.select_set(True)
     bpy.ops.eye_servo.target_add(kind="POINT")
     armature.eye_servo.feedforward = True

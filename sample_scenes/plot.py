@@ -98,14 +98,16 @@ def _line(img, x, y, color, clip):
             img[qy[ok], qx[ok]] = color
 
 
-def line_plot_png(path, series, title="", xlabel="frame", ylabel="", size=(640, 360)):
-    """Write a line chart; series = [(label, x_array, y_array, (r, g, b)), ...], rgb 0-255."""
+def line_plot_png(path, series, title="", xlabel="frame", ylabel="", size=(640, 360), ylim=None):
+    """Write a line chart; series = [(label, x_array, y_array, (r, g, b)), ...], rgb 0-255; ``ylim``
+    (low, high): the y range to show at least (room for the legend above the data)."""
     width, height = size
     img = np.full((height, width, 3), 255, dtype=np.uint8)
     data = [(str(lab), np.asarray(x, float).ravel(), np.asarray(y, float).ravel(),
              tuple(int(c) for c in rgb)) for lab, x, y, rgb in series]
     xs = np.concatenate([d[1][np.isfinite(d[1])] for d in data] or [np.zeros(0)])
-    ys = np.concatenate([d[2][np.isfinite(d[2])] for d in data] or [np.zeros(0)])
+    ys = np.concatenate([d[2][np.isfinite(d[2])] for d in data] + ([np.asarray(ylim, float)] if ylim else [])
+                        or [np.zeros(0)])
     xt = nice_ticks(xs.min(), xs.max()) if xs.size else nice_ticks(0.0, 1.0)
     yt = nice_ticks(ys.min(), ys.max()) if ys.size else nice_ticks(0.0, 1.0)
     ylabels = [_fmt(v, yt[1] - yt[0]) for v in yt]

@@ -51,7 +51,7 @@ from sample_scenes.addon_loader import load_addon  # noqa: E402
 from sample_scenes.imaging import read_png, render_camera_png, strip_png  # noqa: E402
 from sample_scenes.plot import line_plot_png, write_png  # noqa: E402
 
-SCENARIOS = ("tracking", "painting", "approach", "passive")
+SCENARIOS = ("tracking", "painting", "approach", "passive", "gaze_shift")
 ERROR = "eye_servo_error"
 
 TRACKING_FRAMES = (1, 120)
@@ -510,7 +510,9 @@ def summary(name, figures):
             "painting": ("corner_error_max", "corner_error_frame1", "converged_frame", "rows", "frames"),
             "approach": ("error_frame1", "error_end", "converged_frame", "walked_m", "lean_two_phase_deg",
                          "lean_direct_deg", "steps", "unreached", "planted_slip_mm", "ankle_target_error_mm"),
-            "passive": ("frames", "pushes", "releases", "gaze_order", "dwell_error_max", "clip_identical")}[name]
+            "passive": ("frames", "pushes", "releases", "gaze_order", "dwell_error_max", "clip_identical"),
+            "gaze_shift": ("settle_s", "paper_settle_s", "head_share_1s", "eye_in_head_1s_deg", "eye_leads",
+                           "peak_eye_speed_dps", "torsion_deg")}[name]
     parts = []
     for key in keys:
         value = figures[key]
@@ -526,6 +528,9 @@ def runner(name):
     if name == "passive":
         from sample_scenes.passive import run_passive
         return run_passive
+    if name == "gaze_shift":
+        from sample_scenes.gaze_shift import run_gaze_shift
+        return run_gaze_shift
     return {"tracking": run_tracking, "painting": run_painting}[name]
 
 

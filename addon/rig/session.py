@@ -16,7 +16,7 @@ import numpy as np
 
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
-from ..servo.features.torsion import TORSION_ROW, torsion
+from ..servo.features.torsion import torsion
 from ..servo.gaze_shift import GazeShift
 from ..servo.recentre import recentre_velocity
 from .chain import build_chain, check_even_scale
@@ -130,27 +130,28 @@ def _ik_reach(armature, names):
     return None
 
 
-def _hold_torsion(walk, R_wc, J, weights, rate):
-    """``walk`` plus the joint velocity that brings the eye's torsion back to 0 at ``rate`` (1/s)
-    (``servo/features/torsion.py``): a secondary task, so only what the gaze task leaves free of
-    the eye's roll is used (points and spheres leave it free; a polygon fixes it itself)."""
+def _with_torsion(error, H, velocity, R_wc, J):
+    """The law's task with the eye's torsion row under it (``servo/features/torsion.py``): one point
+    or sphere leaves the eye's roll free, so Listing's law holds it at 0 with the gaze (a polygon or
+    several targets fix the roll themselves: ``ROLL_FREE``)."""
     tau = torsion(R_wc)
     if tau is None:
-        return walk
-    row = TORSION_ROW @ J
-    spread = weights * weights * row
-    size = float(row @ spread)
-    if size <= 1e-12:
-        return walk
-    z = spread * (-rate * tau / size)
-    return z if walk is None else walk + z
+        return error, H, velocity
+    error = np.append(error, min(max(tau, -TORSION_STEP), TORSION_STEP))    # a large roll: undone over frames
+    H = np.vstack((H, J[5]))                      # TORSION_ROW @ J: d tau / dt = w_z
+    if velocity is not None:
+        velocity = np.append(velocity, 0.0)
+    return error, H, velocity
 
 
+#: the most torsion (radians) one step undoes: a large roll (a camera set up rolled) comes back over
+#: frames, not in one jump that would shake the image
+TORSION_STEP = 0.02
+#: the targets that leave the eye's roll free when they are the only one
+ROLL_FREE = ("POINT", "SPHERE_CENTRE", "SPHERE")
 #: Human gaze: frames longer than this (seconds; below 10 frames a second) cannot show a saccade, whose
 #: linear steps would then be too large: the paper's plain law servoes them
 HUMAN_LONGEST_FRAME = 0.1
-#: Human gaze: the eye's torsion comes back to 0 at this rate (1/s), in the gaze task's null space
-TORSION_RATE = 10.0
 #: Human gaze: how readily the head and trunk move against the eye during a shift (their weights times
 #: this): the eye lands first and takes most of the shift (bench/motion.py), then recentres.
 HEAD_PROPENSITY = 0.15
@@ -183,6 +184,10 @@ class RigSession:
         self.weights = self.chain.weights
         if self.human and self.chain.eye_joint:   # the eye leads: the rest of the chain is slower to move
             self.weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * self.chain.weights
+        self.recentre_rate = settings.recentre_rate
+        self.eye_mask = self.chain.eye_mask                  # (read once: properties that build arrays)
+        self.eye_centre = self.chain.eye_centre
+        self._recentres = self.human and self.chain.eye_joint and self.recentre_rate > 0.0
         self.spheres = SphereCache()
         self.model = None
         # Walking toward a sphere target: the two-phase strategy (servo/approach.py)
@@ -278,9 +283,8 @@ class RigSession:
                     tracking = max(self.law.gain, 1.0 / dt)
                     law = self._tracking[dt] = replace(self.law, gain=tracking,
                                                        alpha=self.law.alpha * effective_gain(self.law.gain, dt) / tracking)
-            rate = self.settings.recentre_rate
-            if rate > 0.0 and self.chain.eye_joint and not under_way:     # once the eye has landed
-                centring = recentre_velocity(q, self.chain.eye_centre, self.chain.eye_mask, effective_gain(rate, dt))
+            if self._recentres and not under_way:                        # once the eye has landed
+                centring = recentre_velocity(q, self.eye_centre, self.eye_mask, effective_gain(self.recentre_rate, dt))
         return error, law, centring
 
     def check_frames(self, depsgraph):
@@ -343,11 +347,11 @@ class RigSession:
         own = q if motion_q is None else motion_q
         velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
         error, law, centring = self._human_gaze(error, q, dt)
-        if self.human and dt <= HUMAN_LONGEST_FRAME:
-            walk = _hold_torsion(walk, R_wc, J, self.weights, effective_gain(TORSION_RATE, dt))
+        if self.human and dt <= HUMAN_LONGEST_FRAME and len(primitives) == 1 and primitives[0].kind in ROLL_FREE:
+            error, H, velocity = _with_torsion(error, H, velocity, R_wc, J)
         try:
             result = servo_step(H, error, q, dt, self.limits, law, self.weights, velocity, walk,
-                                self.reach_weights, centring, self.chain.eye_mask)
+                                self.reach_weights, centring, self.eye_mask)
         except ServoError as exc:
             raise RigError(str(exc)) from None
         new_state = state.copy()

@@ -24,6 +24,7 @@ import re
 import numpy as np
 from mathutils import Matrix, Vector
 
+from .chain import is_eye_bone
 from .errors import RigError
 
 _LEFT = re.compile(r"(^|[^a-z])(l|left)([^a-z]|$)|^left|left$")
@@ -285,6 +286,9 @@ def eye_camera_world(armature, eye, eyes=None):
     if eyes:
         position = 0.5 * (_world_head(armature, pose[eyes[0]]) + _world_head(armature, pose[eyes[1]]))
         place = "between the eye bones"
+    elif is_eye_bone([None, eye]):                 # an eye of its own: the camera turns about its centre
+        position = _world_head(armature, pose[eye])
+        place = "at the eye bone's head"
     else:
         position, place = eye_position(armature, eye, forward, up)
         place = "at the eyes estimated " + place

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 #: the duration of a shift: SHIFT_BASE + SHIFT_PER_DEGREE * amplitude (seconds)
-SHIFT_BASE, SHIFT_PER_DEGREE = 0.025, 0.003
+SHIFT_BASE, SHIFT_PER_DEGREE = 0.025, 0.0027
 
 
 def minimum_jerk(u):

@@ -251,7 +251,8 @@ def test_no_limit_binds_the_human_gaze_lands_within_its_shift_and_holds(rig, kin
 
 
 #: (style, method): the paper's law with each scheme; the human gaze with the schemes that hold its image
-#: (with GRADIENT the image drifts up to 2e-3 after the gaze lands on Rigify: not yet solved)
+#: (with GRADIENT, the human gaze lands with joints deep in their zones; eq. 8 then pushes them out in the
+#: null space and the image drifts, 5.5e-4 -> 2e-3 over 15 frames on Rigify's polygon: not yet solved)
 STYLES = [("PAPER", "NONE"), ("PAPER", "GRADIENT"), ("PAPER", "REDUNDANCY"), ("HUMAN", "NONE"), ("HUMAN", "REDUNDANCY")]
 
 

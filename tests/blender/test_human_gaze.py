@@ -6,7 +6,7 @@ exponential (1.42 s to 1 %)."""
 
 import pytest
 
-from bench.motion import measure
+from sample_scenes.gaze_shift import measure
 
 
 @pytest.mark.parametrize("rig", ["humanoid", "rigify"])
@@ -26,3 +26,11 @@ def test_the_paper_style_keeps_the_plain_law(rigify):
     figures = measure("humanoid", "PAPER")
     assert figures["settle_s"] > 1.0, figures                 # exp(-3 t): 1.42 s to 1 % of the width
     assert figures["head_share_1s"] < 0.5, figures            # the split of the weights, no recentring
+
+
+def test_the_gaze_shift_scenario_writes_its_scene_and_its_eye_head_plot(tmp_path):
+    from sample_scenes.gaze_shift import run_gaze_shift
+    figures = run_gaze_shift(str(tmp_path))
+    assert (tmp_path / "gaze_shift.blend").stat().st_size > 0
+    assert (tmp_path / "gaze_shift.png").stat().st_size > 0
+    assert figures["settle_s"] < 0.3 < 1.0 < figures["paper_settle_s"], figures

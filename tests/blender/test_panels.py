@@ -144,4 +144,4 @@ def test_the_rig_panel_shows_what_set_up_eye_found_and_the_bones_stay_editable(e
     metarig.eye_servo.root_bone = "spine.003"                 # the user changes it: Update Chain keeps it
     assert bpy.ops.eye_servo.setup(eye_bone="spine.006", root_bone="spine.003") == {"FINISHED"}
     assert metarig.eye_servo.root_bone == "spine.003"
-    assert metarig.eye_servo.found == ("head 'spine.006', chain from 'spine.003' (as given); the eye camera kept")
+    assert metarig.eye_servo.found == ("eye bone 'spine.006', chain from 'spine.003' (as given); the eye camera kept")

@@ -140,3 +140,17 @@ def test_rigify_metarig_without_eye_bones_puts_the_camera_where_the_eyes_are(emp
     camera = np.array(metarig.eye_servo.camera.matrix_world)[:3, 3]
     truth = sum(np.array(metarig.matrix_world @ metarig.data.bones[n].head_local) for n in ("ball_a", "ball_b")) / 2
     assert np.linalg.norm(camera - truth) < 0.03, camera - truth
+
+
+def test_an_eye_bone_of_its_own_carries_the_camera_at_its_centre(empty_scene, rigify):
+    """Rigify's metarig with an ``eye`` bone added under the head (sample_scenes/gaze_shift.py): the
+    camera turns about the eye's centre (the bone's head), looking out of the face."""
+    from sample_scenes.gaze_shift import RIGS
+    metarig = RIGS["rigify"](empty_scene)
+    settings = metarig.eye_servo
+    assert settings.found.endswith("camera at the eye bone's head, facing as told by the eye pair eye.L / eye.R")
+    bpy.context.view_layer.update()
+    world = np.array(settings.camera.matrix_world)
+    eye = np.array(metarig.matrix_world @ metarig.data.bones["eye"].head_local)
+    np.testing.assert_allclose(world[:3, 3], eye, atol=1e-5)
+    assert _angle(-world[:3, 2], (0, -1, 0)) < 1e-3

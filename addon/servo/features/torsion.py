@@ -22,12 +22,17 @@ TORSION_ROW = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
 
 def torsion(camera_rotation, up=(0.0, 0.0, 1.0)):
     """tau (radians) of a camera whose columns (3, 3) are its x, y, z axes in the world; None when
-    the line of sight is within 1 degree of ``up`` or of down."""
-    rotation = np.asarray(camera_rotation, dtype=float)
-    y_axis, z_axis = rotation[:, 1], rotation[:, 2]
-    up = np.asarray(up, dtype=float)
-    u = up - float(up @ z_axis) * z_axis
-    if float(u @ u) < math.sin(math.radians(1.0)) ** 2:
+    the line of sight is within 1 degree of ``up`` or of down. (Plain floats: a bake calls it every
+    frame, and numpy's small-vector calls cost more than the arithmetic.)"""
+    (_, y0, z0), (_, y1, z1), (_, y2, z2) = np.asarray(camera_rotation, dtype=float).tolist()
+    a, b, c = up
+    along = a * z0 + b * z1 + c * z2
+    u0, u1, u2 = a - along * z0, b - along * z1, c - along * z2
+    if u0 * u0 + u1 * u1 + u2 * u2 < _NEAR_VERTICAL:
         return None
-    image_up = -y_axis
-    return math.atan2(float(np.cross(u, image_up) @ z_axis), float(u @ image_up))
+    v0, v1, v2 = -y0, -y1, -y2                                   # the image's up
+    cross = (u1 * v2 - u2 * v1) * z0 + (u2 * v0 - u0 * v2) * z1 + (u0 * v1 - u1 * v0) * z2
+    return math.atan2(cross, u0 * v0 + u1 * v1 + u2 * v2)
+
+
+_NEAR_VERTICAL = math.sin(math.radians(1.0)) ** 2

@@ -1,0 +1,208 @@
+"""A gaze shift (issue 13) as a scene and its measure: a 40 degree horizontal shift to a static ball
+2 m away, baked over 90 frames at 24 fps, on two rigs:
+
+* humanoid: the sample 9-DoF humanoid (its ``eye`` bone is a joint of its own, +-30/40 degrees);
+* rigify: Blender's human metarig with an ``eye`` bone added under ``spine.006`` between the eyes,
+  Limit Rotation +-0.6 rad on its X and Z (its Y locked), chain from ``spine.001``.
+
+``figures`` (``bench/motion.py`` prints them, ``tests/blender/test_human_gaze.py`` checks them):
+
+* settle_s: first time after which the ball stays within 1 % of the image width of its desired
+  place (the centre), measured with Blender's ``world_to_camera_view``;
+* head_share_1s: the head's yaw (the eye bone's parent frame, with the trunk under it) over the final
+  gaze yaw, at 1.0 s; eye_in_head_1s_deg: the angle between the eye's line of sight and the
+  head's straight-ahead at 1.0 s;
+* eye_leads: the eye-in-head angle reaches half the shift before the head does;
+* peak_eye_in_head_deg, peak_eye_speed_dps: the largest eye-in-head angle and its fastest change
+  between two frames (degrees per second);
+* reversals: channel values that move back and forth by more than 1e-4 rad after settle_s;
+* torsion_deg: the largest roll of the eye camera about its line of sight (the angle between the
+  image's up and the world's up seen in the image plane).
+
+``run_gaze_shift`` is ``make scenarios``' gaze-shift scene.
+"""
+
+import math
+import os
+
+import bpy
+import numpy as np
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Matrix, Vector
+
+from sample_scenes.addon_loader import load_addon
+
+FPS, FRAMES, SHIFT_DEG, DISTANCE = 24, 90, 40.0, 2.0
+WITHIN = 0.01                 # of the image width
+PLOTTED_S = 2.0               # the eye-head plot's time axis
+
+
+def _ball(scene, location):
+    mesh = bpy.data.meshes.new("Ball")
+    ball = bpy.data.objects.new("Ball", mesh)
+    scene.collection.objects.link(ball)
+    ball.location = location
+    return ball
+
+
+def _humanoid(scene):
+    from addon.sample.humanoid import add_eye_camera, build_humanoid
+    armature = build_humanoid(scene, chain="9DOF")
+    camera = add_eye_camera(armature, scene=scene)
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="abdomen")
+    armature.eye_servo.camera = camera
+    return armature
+
+
+def _rigify(scene):
+    import addon_utils
+    addon_utils.enable("rigify", default_set=True)
+    bpy.ops.object.armature_human_metarig_add()
+    armature = bpy.context.active_object
+    data = armature.data
+    bpy.ops.object.mode_set(mode="EDIT")
+    eye = data.edit_bones.new("eye")
+    left, right = data.edit_bones["eye.L"].head, data.edit_bones["eye.R"].head
+    eye.head = (left + right) / 2
+    eye.tail = eye.head + Vector((0.0, -0.03, 0.0))
+    eye.align_roll(Vector((0.0, 0.0, 1.0)))
+    eye.parent = data.edit_bones["spine.006"]
+    eye.use_deform = False
+    bpy.ops.object.mode_set(mode="OBJECT")
+    bone = armature.pose.bones["eye"]
+    bone.rotation_mode = "XYZ"
+    bone.lock_rotation = (False, True, False)
+    limit = bone.constraints.new("LIMIT_ROTATION")
+    limit.owner_space = "LOCAL"
+    for axis in "xz":
+        setattr(limit, f"use_limit_{axis}", True)
+        setattr(limit, f"min_{axis}", -0.6)
+        setattr(limit, f"max_{axis}", 0.6)
+    bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine.001")
+    return armature
+
+
+RIGS = {"humanoid": _humanoid, "rigify": _rigify}
+
+
+def _yaw(vector):
+    return math.degrees(math.atan2(-vector[0], -vector[1]))      # 0 along -Y, positive toward -X... (left)
+
+
+class GazeShiftScene:
+    """A rig set up with a POINT target on a ball SHIFT_DEG to its side, DISTANCE from its eye."""
+
+    def __init__(self, rig, style):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        load_addon()
+        scene = self.scene = bpy.context.scene
+        scene.render.fps, scene.frame_start, scene.frame_end = FPS, 1, FRAMES
+        scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+        armature = self.armature = RIGS[rig](scene)
+        settings = armature.eye_servo
+        settings.gaze_style = style
+        bpy.context.view_layer.update()
+        camera = self.camera = settings.camera
+        start = np.array(camera.matrix_world)
+        self.forward = -start[:3, 2] / np.linalg.norm(start[:3, 2])
+        turn = np.array(Matrix.Rotation(math.radians(SHIFT_DEG), 3, "Z"))
+        ball = self.ball = _ball(scene, tuple(start[:3, 3] + DISTANCE * (turn @ self.forward)))
+        ball.select_set(True)
+        bpy.context.view_layer.objects.active = armature
+        bpy.ops.eye_servo.target_add(kind="POINT")
+        self.head = armature.data.bones[settings.eye_bone].parent.name
+        head_rest = np.array(armature.matrix_world @ armature.pose.bones[self.head].matrix)[:3, :3]
+        self.ahead_in_head = head_rest.T @ self.forward            # straight ahead, in the head's frame
+
+    def bake(self):
+        bpy.ops.eye_servo.bake(frame_start=1, frame_end=FRAMES)
+
+    def series(self):
+        """Per frame: time (s), gaze yaw, head yaw (degrees from the start), eye-in-head angle, the
+        ball's miss (fraction of the image width), torsion (degrees); and the chain's channel values."""
+        scene, armature, camera, settings = self.scene, self.armature, self.camera, self.armature.eye_servo
+        rows, channels = [], []
+        chain = _chain(settings, armature)
+        for frame in range(1, FRAMES + 1):
+            scene.frame_set(frame)
+            world = np.array(camera.matrix_world)
+            sight = -world[:3, 2] / np.linalg.norm(world[:3, 2])
+            head = np.array(armature.matrix_world @ armature.pose.bones[self.head].matrix)[:3, :3]
+            ahead = head @ self.ahead_in_head
+            view = world_to_camera_view(scene, camera, self.ball.location)
+            miss = math.hypot(view.x - 0.5, (view.y - 0.5) * scene.render.resolution_y / scene.render.resolution_x)
+            up_in_image = np.array([0.0, 0.0, 1.0]) - sight[2] * sight
+            image_up = world[:3, 1] / np.linalg.norm(world[:3, 1])
+            torsion = math.degrees(math.atan2(np.cross(up_in_image, image_up) @ sight, up_in_image @ image_up))
+            eye_in_head = math.degrees(math.acos(np.clip(sight @ ahead / np.linalg.norm(ahead), -1, 1)))
+            rows.append(((frame - 1) / FPS, _yaw(sight) - _yaw(self.forward), _yaw(ahead) - _yaw(self.forward),
+                         eye_in_head, miss, torsion))
+            channels.append([v for b in armature.pose.bones if b.name in chain
+                             for v in (tuple(b.rotation_quaternion) + tuple(b.rotation_euler))])
+        scene.frame_set(1)
+        return np.array(rows), np.array(channels)
+
+
+def figures(rows, channels):
+    """The figures of the module docstring from ``GazeShiftScene.series``."""
+    t, gaze, head, eye, miss, torsion = rows.T
+    outside = np.nonzero(miss > WITHIN)[0]
+    settle = t[outside[-1] + 1] if outside.size and outside[-1] + 1 < len(t) else (0.0 if not outside.size else math.inf)
+    one = int(round(1.0 * FPS))
+    final = gaze[-1] if abs(gaze[-1]) > 1e-6 else 1.0
+    half = SHIFT_DEG / 2
+    eye_half = np.nonzero(eye >= half)[0]
+    head_half = np.nonzero(np.abs(head) >= half)[0]
+    eye_leads = bool(eye_half.size and (not head_half.size or eye_half[0] < head_half[0]))
+    speeds = np.abs(np.diff(eye)) * FPS
+    after = channels[t >= settle] if math.isfinite(settle) else channels[-1:]
+    steps = np.diff(after, axis=0)
+    reversals = int(np.sum((steps[1:] * steps[:-1] < 0) & (np.abs(steps[1:]) > 1e-4))) if len(steps) > 1 else 0
+    return {"settle_s": float(settle), "head_share_1s": float(head[one] / final), "eye_in_head_1s_deg": float(eye[one]),
+            "eye_leads": eye_leads, "peak_eye_in_head_deg": float(eye.max()), "peak_eye_speed_dps": float(speeds.max()),
+            "reversals": reversals, "torsion_deg": float(np.abs(torsion).max()), "final_gaze_deg": float(gaze[-1])}
+
+
+def measure(rig, style):
+    """The figures of one bake of rig ``rig`` (``RIGS``) in gaze style ``style``."""
+    shift = GazeShiftScene(rig, style)
+    shift.bake()
+    return figures(*shift.series())
+
+
+def run_gaze_shift(out):
+    """``make scenarios``' gaze shift: the sample humanoid baked in the human style (saved as a .blend),
+    the classic eye-head plot (gaze, head and eye-in-head angles against time) of the human and the
+    paper's styles, and the eye-view and outside strips; the human style's figures."""
+    from sample_scenes.plot import line_plot_png
+    os.makedirs(out, exist_ok=True)
+    curves = {}
+    for style in ("PAPER", "HUMAN"):
+        shift = GazeShiftScene("humanoid", style)
+        shift.bake()
+        rows, channels = shift.series()
+        curves[style] = (rows, figures(rows, channels))
+    rows = curves["HUMAN"][0][: int(PLOTTED_S * FPS) + 1]
+    paper = curves["PAPER"][0][: int(PLOTTED_S * FPS) + 1]
+    series = [("gaze (human)", rows[:, 0], -rows[:, 1], (200, 30, 30)),
+              ("head (human)", rows[:, 0], -rows[:, 2], (30, 90, 200)),
+              ("eye in head (human)", rows[:, 0], rows[:, 3], (30, 160, 60)),
+              ("gaze (paper)", paper[:, 0], -paper[:, 1], (240, 170, 170)),
+              ("eye in head (paper)", paper[:, 0], paper[:, 3], (160, 220, 160))]
+    line_plot_png(os.path.join(out, "gaze_shift.png"), series, title=f"a {SHIFT_DEG:g} degree gaze shift",
+                  xlabel="time (s)", ylabel="degrees", size=(720, 400), ylim=(0.0, 1.6 * SHIFT_DEG))
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(os.path.join(out, "gaze_shift.blend")))
+    result = dict(curves["HUMAN"][1])
+    result["paper_settle_s"] = curves["PAPER"][1]["settle_s"]
+    return result
+
+
+def _chain(settings, armature):
+    names, bone = [], armature.data.bones[settings.eye_bone]
+    while bone is not None:
+        names.append(bone.name)
+        if bone.name == settings.root_bone:
+            break
+        bone = bone.parent
+    return set(names)
