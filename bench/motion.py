@@ -6,6 +6,11 @@ paper's plain law), one line:
     motion rig=humanoid style=HUMAN settle_s=... head_share_1s=... eye_in_head_1s_deg=...
         eye_leads=... peak_eye_in_head_deg=... peak_eye_speed_dps=... reversals=... torsion_deg=...
 
+and, for a ball 180 degrees behind the eye (the issue's goal: no refusal, no bone turning more than
+20 degrees between two frames):
+
+    behind rig=humanoid style=HUMAN refused=False largest_bone_turn_deg=... final_off_ball_deg=...
+
     .venv/bin/python bench/motion.py [--rigs=humanoid,rigify] [--styles=HUMAN,PAPER]
 """
 
@@ -18,7 +23,7 @@ if ROOT not in sys.path:
 
 import bpy  # noqa: E402
 
-from sample_scenes.gaze_shift import DISTANCE, FPS, FRAMES, RIGS, SHIFT_DEG, measure  # noqa: E402
+from sample_scenes.gaze_shift import DISTANCE, FPS, FRAMES, RIGS, SHIFT_DEG, measure, measure_behind  # noqa: E402
 
 
 def main(argv):
@@ -35,6 +40,9 @@ def main(argv):
                 figures = measure(rig, style)
                 text = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in figures.items())
                 print(f"motion rig={rig} style={style} {text}", flush=True)
+                behind = measure_behind(rig, style)
+                text = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in behind.items())
+                print(f"behind rig={rig} style={style} {text}", flush=True)
     finally:
         import addon_utils
         addon_utils.disable("rigify", default_set=True)

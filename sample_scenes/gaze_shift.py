@@ -91,9 +91,9 @@ def _yaw(vector):
 
 
 class GazeShiftScene:
-    """A rig set up with a POINT target on a ball SHIFT_DEG to its side, DISTANCE from its eye."""
+    """A rig set up with a POINT target on a ball ``shift`` degrees to its side, DISTANCE from its eye."""
 
-    def __init__(self, rig, style):
+    def __init__(self, rig, style, shift=SHIFT_DEG):
         bpy.ops.wm.read_factory_settings(use_empty=True)
         load_addon()
         scene = self.scene = bpy.context.scene
@@ -106,7 +106,7 @@ class GazeShiftScene:
         camera = self.camera = settings.camera
         start = np.array(camera.matrix_world)
         self.forward = -start[:3, 2] / np.linalg.norm(start[:3, 2])
-        turn = np.array(Matrix.Rotation(math.radians(SHIFT_DEG), 3, "Z"))
+        turn = np.array(Matrix.Rotation(math.radians(shift), 3, "Z"))
         ball = self.ball = _ball(scene, tuple(start[:3, 3] + DISTANCE * (turn @ self.forward)))
         ball.select_set(True)
         bpy.context.view_layer.objects.active = armature
@@ -162,6 +162,30 @@ def figures(rows, channels):
     return {"settle_s": float(settle), "head_share_1s": float(head[one] / final), "eye_in_head_1s_deg": float(eye[one]),
             "eye_leads": eye_leads, "peak_eye_in_head_deg": float(eye.max()), "peak_eye_speed_dps": float(speeds.max()),
             "reversals": reversals, "torsion_deg": float(np.abs(torsion).max()), "final_gaze_deg": float(gaze[-1])}
+
+
+def measure_behind(rig, style):
+    """A ball 180 degrees behind the eye: whether the bake was refused, the largest turn of any
+    bone's own rotation between two frames (degrees), and where the eye looks at the end (degrees
+    off the ball)."""
+    shift = GazeShiftScene(rig, style, shift=180.0)
+    try:
+        refused = bpy.ops.eye_servo.bake(frame_start=1, frame_end=FRAMES) != {"FINISHED"}
+    except RuntimeError:
+        refused = True
+    scene, armature, camera = shift.scene, shift.armature, shift.camera
+    largest, previous = 0.0, None
+    for frame in range(1, FRAMES + 1):
+        scene.frame_set(frame)
+        rotations = [np.array(b.matrix_basis.to_3x3()) for b in armature.pose.bones]
+        if previous is not None:
+            largest = max(largest, max(math.degrees(math.acos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0)))
+                                       for a, b in zip(previous, rotations)))
+        previous = rotations
+    world = np.array(camera.matrix_world)
+    to_ball = np.array(shift.ball.location) - world[:3, 3]
+    off = math.degrees(math.acos(np.clip(-world[:3, 2] @ to_ball / np.linalg.norm(to_ball), -1.0, 1.0)))
+    return {"refused": refused, "largest_bone_turn_deg": largest, "final_off_ball_deg": off}
 
 
 def measure(rig, style):

@@ -144,6 +144,21 @@ def _with_torsion(error, H, velocity, R_wc, J):
     return error, H, velocity
 
 
+def _bounded_out_of_view(error, rows, primitives, wide):
+    """The paper's law asks for lambda e: the rows of a target out of view (angles up to pi) bounded
+    to WIDE_ERROR_MAX, so the chain turns round to it at lambda WIDE_ERROR_MAX at most."""
+    error = error.copy()
+    for p, rows_of in zip(primitives, rows):
+        if p.index in wide:
+            part = error[rows_of]
+            size = float(np.sqrt(part @ part))
+            if size > WIDE_ERROR_MAX:
+                error[rows_of] = part * (WIDE_ERROR_MAX / size)
+    return error
+
+
+#: the largest error of a target out of view the paper's law servoes on (radians)
+WIDE_ERROR_MAX = 0.5
 #: the most torsion (radians) one step undoes: a large roll (a camera set up rolled) comes back over
 #: frames, not in one jump that would shake the image
 TORSION_STEP = 0.02
@@ -185,6 +200,7 @@ class RigSession:
         if self.human and self.chain.eye_joint:   # the eye leads: the rest of the chain is slower to move
             self.weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * self.chain.weights
         self.recentre_rate = settings.recentre_rate
+        self.wide = set()                       # the targets out of view (their equidistant features)
         self.eye_mask = self.chain.eye_mask                  # (read once: properties that build arrays)
         self.eye_centre = self.chain.eye_centre
         self._recentres = self.human and self.chain.eye_joint and self.recentre_rate > 0.0
@@ -337,7 +353,7 @@ class RigSession:
                 self.reset_motion()
             if not primitives:
                 return self._rest_step(state, dt, rest_q)
-        reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics, with_readings)
+        reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics, with_readings, wide=self.wide)
         task = reading.task
         if dt <= 0.0:
             return StepOutcome(state, task.error, task.labels, reading.targets, None, primitives)
@@ -346,8 +362,14 @@ class RigSession:
         H = interaction @ J
         own = q if motion_q is None else motion_q
         velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
-        error, law, centring = self._human_gaze(error, q, dt)
-        if self.human and dt <= HUMAN_LONGEST_FRAME and len(primitives) == 1 and primitives[0].kind in ROLL_FREE:
+        human = self.human and dt <= HUMAN_LONGEST_FRAME
+        if self.wide:        # a target out of view: turn round to it by the plain law; the human shift once it is in view
+            error = _bounded_out_of_view(error, reading.rows, primitives, self.wide)
+            self.shift.reset()
+            law, centring, human = self.law, None, False
+        else:
+            error, law, centring = self._human_gaze(error, q, dt)
+        if human and len(primitives) == 1 and primitives[0].kind in ROLL_FREE:
             error, H, velocity = _with_torsion(error, H, velocity, R_wc, J)
         try:
             result = servo_step(H, error, q, dt, self.limits, law, self.weights, velocity, walk,
@@ -398,4 +420,5 @@ class RigSession:
     def measure_with_model(self, state, primitives):
         """The error seen with ``state`` by the own kinematics, the targets as already read."""
         R_wc, origin = self.model.camera_pose(state)
-        return tasks_for_camera(primitives, R_wc, origin, self.intrinsics, False, with_interaction=False).task.error
+        return tasks_for_camera(primitives, R_wc, origin, self.intrinsics, False, with_interaction=False,
+                                wide=self.wide, update_wide=False).task.error

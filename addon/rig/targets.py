@@ -6,11 +6,15 @@ positions are camera-view fractions (as ``world_to_camera_view``) converted to
 normalized coordinates with the eye camera's intrinsics.
 """
 
+import math
 from typing import List, NamedTuple
 
 import numpy as np
 
 from ..servo import Intrinsics, ServoError, point_to_point, polygon_to_polygon, sphere_to_circle, sphere_to_point, stack_tasks
+from ..servo.features.equidistant import (conditioned, equidistant_feature, equidistant_of_image_point,
+                                          equidistant_value)
+from ..servo.tasks import Task
 from .errors import RigError
 from .numbers import check_position
 
@@ -170,19 +174,64 @@ def read_targets(settings, intrinsics, depsgraph, spheres):
     return TargetReader(settings, intrinsics, spheres).at(evaluated_world(depsgraph))
 
 
+#: a point, sphere or sphere centre target this far off the line of sight (degrees; behind the eye:
+#: up to 180) is servoed by its equidistant feature, until it comes back within BACK_IN_SIGHT: the
+#: perspective features serve up to the image plane (89 degrees), so a shift to the side keeps them;
+#: the gap between the two angles keeps it from flipping from frame to frame
+OUT_OF_SIGHT, BACK_IN_SIGHT = 80.0, 60.0
+WIDE_KINDS = ("POINT", "SPHERE_CENTRE", "SPHERE")
+
+
+def off_sight(seen):
+    """The angle (degrees) between the camera-frame point ``seen`` and the line of sight (+z)."""
+    X, Y, Z = seen
+    return math.degrees(math.atan2(math.hypot(X, Y), Z))
+
+
+def _out_of_view(p, seen, with_interaction):
+    """The task of a target out of view: its centre's equidistant coordinates (``features/equidistant.py``),
+    a sphere's size row waiting at 0 (its labels and rows as in view)."""
+    desired = equidistant_of_image_point(p.desired[0])
+    if with_interaction:
+        value, interaction = equidistant_feature(seen[0])
+        error, interaction = conditioned(value - desired, interaction)
+    else:
+        error, interaction = equidistant_value(seen[0]) - desired, None
+    labels = ("x", "y")
+    if p.kind == "SPHERE":
+        error = np.append(error, 0.0)
+        labels = ("x", "y", "radius")
+        if interaction is not None:
+            interaction = np.vstack((interaction, np.zeros(6)))
+    return Task(error, interaction, labels)
+
+
 def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, with_readings=True,
-                     with_interaction=True):
+                     with_interaction=True, wide=None, update_wide=True):
     """The stacked task of ``primitives`` seen by a camera at (R_wc, origin) (numpy only).
 
     ``with_readings`` False skips the per-target view fractions (only drawing needs them);
     ``with_interaction`` False gives the error only (``task.interaction`` None: a measure).
+    ``wide``: the set of target indices out of sight (more than OUT_OF_SIGHT degrees off the line of
+    sight, until back within BACK_IN_SIGHT: their equidistant features, so a target behind the eye
+    turns it round instead of being refused), kept up to date here unless ``update_wide`` is False
+    (a measure); None: every target by its perspective features.
     """
     tasks, readings, rows = [], [], []
     row = 0
     for p in primitives:
         seen = (p.points - camera_origin) @ camera_rotation
+        if wide is not None and p.kind in WIDE_KINDS and update_wide:
+            angle = off_sight(seen[0])
+            if p.index in wide:
+                if angle < BACK_IN_SIGHT:
+                    wide.discard(p.index)
+            elif angle > OUT_OF_SIGHT:
+                wide.add(p.index)
         try:
-            if p.kind == "POINT":
+            if wide is not None and p.index in wide:
+                task = _out_of_view(p, seen, with_interaction)
+            elif p.kind == "POINT":
                 task = point_to_point(seen[0], p.desired[0], with_interaction)
             elif p.kind == "SPHERE":
                 task = sphere_to_circle(seen[0], p.radius, p.desired[0], p.desired_size, "RADIUS", with_interaction)

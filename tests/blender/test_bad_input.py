@@ -61,9 +61,21 @@ def test_target_deleted(empty_scene):
     refused(bpy.ops.eye_servo.bake, "no object", armature)
 
 
-def test_target_behind_the_eye(empty_scene):
+def test_a_polygon_behind_the_eye_is_refused(empty_scene):
+    """(A point or a sphere behind the eye turns it round: tests/blender/test_out_of_view.py.)"""
+    import bmesh
     armature, camera, ball = rig_with_ball(empty_scene)
-    ball.location = (0.0, 3.0, 1.6)             # behind the head
+    mesh = bpy.data.meshes.new("Card")
+    shape = bmesh.new()
+    for corner in ((-0.2, 3.0, 1.4), (0.2, 3.0, 1.4), (0.2, 3.0, 1.8), (-0.2, 3.0, 1.8)):
+        shape.verts.new(corner)
+    shape.faces.new(shape.verts)
+    shape.to_mesh(mesh)
+    card = bpy.data.objects.new("Card", mesh)
+    empty_scene.collection.objects.link(card)
+    armature.eye_servo.targets.clear()
+    target = armature.eye_servo.targets.add()
+    target.kind, target.object = "POLYGON", card
     refused(bpy.ops.eye_servo.bake, "behind the eye", armature)
 
 

@@ -53,12 +53,13 @@ def test_handler_errors_go_to_the_status_once_and_never_raise(empty_scene, capsy
     scene = empty_scene
     armature, camera, ball = rig_with_ball(scene)
     armature.eye_servo.live = True
-    ball.location = (0.0, 3.0, 1.6)           # behind the head
+    bpy.context.view_layer.update()
+    ball.location = camera.matrix_world.translation     # on the eye itself: nothing to look at
     for frame in range(1, 6):
         scene.frame_set(frame)                # must not raise
-    assert "behind the eye" in armature.eye_servo.status
+    assert "on the eye" in armature.eye_servo.status
     printed = capsys.readouterr().out
-    assert printed.count("behind the eye") == 1
+    assert printed.count("on the eye") == 1
     ball.location = (0.3, -1.5, 1.9)
     scene.frame_set(6)
     assert armature.eye_servo.status == ""
