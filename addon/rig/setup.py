@@ -11,7 +11,8 @@ bone that reaches highest at the current frame (the head: past it lie a face or 
 Where the face looks is decided in the world, at the current frame (not from the armature's local
 axes or the rest pose): from the left/right pairs the rig has (eyes, shoulders, upper arms, thighs,
 feet; named sides) and the world's up, forward = (left - right) x up, turned around for a mirrored
-rig; with no pair, the feet's direction; with no foot either, the armature's -Y.
+rig; with no pair, the head's mesh (the face lies forward of the neck); then the feet's direction;
+with no foot either, the armature's -Y.
 
 The camera goes between the eye bones; without them, at the eyes estimated in the mesh skinned to
 the head and its face bones (``EYE_HEIGHT_IN_HEAD``, ``EYE_DEPTH_IN_HEAD``), or from the stature when
@@ -182,9 +183,33 @@ def _world_head(armature, pose_bone):
     return np.array(armature.matrix_world @ pose_bone.head)
 
 
-def face_frame(armature):
+def _face_of_mesh(armature, head, up):
+    """The horizontal direction from the neck (the head bone's head) to the middle of the mesh skinned
+    to the head and its face bones: a face, a nose and a chin lie forward of the neck (13-26 % of the
+    head's size on BCN_Epileptic and SOMA). None without such a mesh, or when the mesh is centred on
+    the neck within FACE_OFFSET of its size (a cube head: nothing tells)."""
+    if head is None or head not in armature.pose.bones:
+        return None
+    bone = armature.pose.bones[head]
+    vertices = _head_vertices(armature, [head] + [b.name for b in bone.children_recursive])
+    if vertices is None:
+        return None
+    offset = vertices.mean(axis=0) - np.array(armature.matrix_world @ bone.head)
+    offset -= (offset @ up) * up
+    size = float(np.max(np.ptp(vertices, axis=0)))
+    if size <= 0.0 or np.linalg.norm(offset) < FACE_OFFSET * size:
+        return None
+    return offset / np.linalg.norm(offset)
+
+
+#: a head mesh whose middle is less than this share of its size from the neck tells no direction
+FACE_OFFSET = 0.05
+
+
+def face_frame(armature, head=None):
     """(forward, up, cue) at the current frame: unit vectors in the world, where the face looks (see
-    the module docstring) and the world's up made square to it; ``cue`` says what told it."""
+    the module docstring) and the world's up made square to it; ``cue`` says what told it. ``head``:
+    the head bone, whose mesh tells where the face is when no left/right pair does."""
     pose = armature.pose.bones
     bones = list(armature.data.bones)
     world_up = np.array([0.0, 0.0, 1.0])
@@ -201,8 +226,11 @@ def face_frame(armature):
             lateral = across / np.linalg.norm(across) * (-1.0 if mirrored else 1.0)
             cue = f"the {word} pair {pair[0].name} / {pair[1].name}" + (" (mirrored rig)" if mirrored else "")
             break
+    face = _face_of_mesh(armature, head, world_up) if lateral is None else None
     if lateral is not None:
         forward = np.cross(lateral, world_up)
+    elif face is not None:
+        forward, cue = face, "the head's mesh (its face forward of the neck)"
     else:
         feet = [b for b in bones if "foot" in _compact(b.name) or "toe" in _compact(b.name)]
         forward = np.zeros(3)
@@ -282,7 +310,7 @@ def eye_camera_world(armature, eye, eyes=None):
     ``eye``; looking where the face looks (``face_frame``), the image's up the world's up. ``how``
     says, in words, what decided the place and the direction."""
     pose = armature.pose.bones
-    forward, up, cue = face_frame(armature)
+    forward, up, cue = face_frame(armature, eye)
     if eyes:
         position = 0.5 * (_world_head(armature, pose[eyes[0]]) + _world_head(armature, pose[eyes[1]]))
         place = "between the eye bones"

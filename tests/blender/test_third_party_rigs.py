@@ -120,3 +120,26 @@ def test_without_eye_bones_the_camera_is_put_where_the_eyes_are(empty_scene, nam
     heights = [(world @ b.head).z for b in armature.pose.bones] + [(world @ b.tail).z for b in armature.pose.bones]
     stature = max(heights) - min(heights)
     assert np.linalg.norm(camera - truth) < 0.03 * stature / 1.7, (camera - truth, stature)
+
+
+@pytest.mark.parametrize("name", ["soma_usd", "bcn_epileptic"])
+@pytest.mark.parametrize("variant", ["as_imported", "turned"])
+def test_with_no_sides_in_the_names_the_head_mesh_tells_where_the_face_looks(empty_scene, name, variant):
+    """Every Left/Right marker renamed away (Port/Starboard): no pair says where the face is, the mesh
+    skinned to the head does (its middle lies forward of the neck), not the feet or the armature's axes."""
+    armature = third_party.import_rig(name)
+    _place(empty_scene, armature, variant)
+    empty_scene.frame_set(empty_scene.frame_start)
+    bpy.context.view_layer.update()
+    truth = third_party.true_forward(name, armature)
+    for bone in list(armature.data.bones):
+        new = bone.name.replace("Left", "Port").replace("Right", "Starboard")
+        if new != bone.name:
+            bone.name = new
+    bpy.context.view_layer.objects.active = armature
+    assert bpy.ops.eye_servo.setup() == {"FINISHED"}
+    settings = armature.eye_servo
+    assert "facing as told by the head's mesh" in settings.found, settings.found
+    bpy.context.view_layer.update()
+    world = np.array(settings.camera.matrix_world)
+    assert _angle(-world[:3, 2], truth) < 10.0
