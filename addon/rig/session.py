@@ -9,6 +9,7 @@ the law's settings) and steps the servo: task from the targets, H = L J, q' from
   valid when nothing the servo reads depends on the chain's own pose (``model_blocker``).
 """
 
+import math
 from dataclasses import replace
 from typing import NamedTuple
 
@@ -164,6 +165,8 @@ WIDE_ERROR_MAX = 0.5
 TORSION_STEP = 0.02
 #: the targets that leave the eye's roll free when they are the only one
 ROLL_FREE = ("POINT", "SPHERE_CENTRE", "SPHERE")
+#: the most any bone turns in one step (radians: 20 degrees), whatever its axes' speed limits allow
+MAX_BONE_TURN = math.radians(20.0)
 #: Human gaze: frames longer than this (seconds; below 10 frames a second) cannot show a saccade, whose
 #: linear steps would then be too large: the paper's plain law servoes them
 HUMAN_LONGEST_FRAME = 0.1
@@ -196,11 +199,12 @@ class RigSession:
         self.human = settings.gaze_style == "HUMAN"
         self.shift = GazeShift()                  # the human gaze shift under way (its reference)
         self._tracking = {}                       # dt -> the law that tracks the shift's reference in one frame
-        self.weights = self.chain.weights
+        self.weights = self.leading_weights = self.chain.weights
         if self.human and self.chain.eye_joint:   # the eye leads: the rest of the chain is slower to move
-            self.weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * self.chain.weights
+            self.leading_weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * self.chain.weights
         self.recentre_rate = settings.recentre_rate
         self.wide = set()                       # the targets out of view (their equidistant features)
+        self._rotation_bone = np.array([d.bone if d.kind == "ROTATION" else -1 for d in self.chain.dofs], dtype=int)
         self.eye_mask = self.chain.eye_mask                  # (read once: properties that build arrays)
         self.eye_centre = self.chain.eye_centre
         self._recentres = self.human and self.chain.eye_joint and self.recentre_rate > 0.0
@@ -369,16 +373,39 @@ class RigSession:
             law, centring, human = self.law, None, False
         else:
             error, law, centring = self._human_gaze(error, q, dt)
+        # the eye leads while a shift is under way; then the whole chain may hold the gaze (an eye at
+        # its limit leaves the trunk's weak directions to do it: the leading weights would damp them)
+        weights = self.leading_weights if human and self.shift.active else self.weights
         if human and len(primitives) == 1 and primitives[0].kind in ROLL_FREE:
             error, H, velocity = _with_torsion(error, H, velocity, R_wc, J)
         try:
-            result = servo_step(H, error, q, dt, self.limits, law, self.weights, velocity, walk,
+            result = servo_step(H, error, q, dt, self.limits, law, weights, velocity, walk,
                                 self.reach_weights, centring, self.eye_mask)
+            if centring is not None and result.task_scale < 1.0:    # the limits leave no room to recentre:
+                result = servo_step(H, error, q, dt, self.limits, law, weights, velocity, walk,
+                                    self.reach_weights)           # the gaze first
         except ServoError as exc:
             raise RigError(str(exc)) from None
+        result = self._within_bone_turn(result, dt)
         new_state = state.copy()
         new_state.q = q + result.velocity * dt
         return StepOutcome(new_state, task.error, task.labels, reading.targets, result, primitives)
+
+    def _within_bone_turn(self, result, dt):
+        """The step scaled as a whole (its direction kept; inside the limits, since q is) so that no
+        bone turns more than MAX_BONE_TURN in it: each axis keeps its own speed limit, but two or
+        three axes of one bone at theirs turned a head 34 degrees in a frame (a target behind)."""
+        velocity = result.velocity
+        if float(np.abs(velocity).max()) * dt * 3.0 <= MAX_BONE_TURN:
+            return result
+        # a bone's turn is at most the sum of its axes' angles (each axis a rotation composed after the other)
+        steps = np.where(self._rotation_bone >= 0, np.abs(velocity) * dt, 0.0)
+        turns = np.bincount(np.maximum(self._rotation_bone, 0), weights=steps)
+        largest = float(turns.max())
+        if largest <= MAX_BONE_TURN:
+            return result
+        scale = MAX_BONE_TURN / largest
+        return result._replace(velocity=velocity * scale, task_scale=result.task_scale * scale)
 
     def _rest_step(self, state, dt, rest_q):
         """No target to look at: back toward ``rest_q`` as exp(-gain t), within the speed limits."""

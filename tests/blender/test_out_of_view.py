@@ -2,8 +2,8 @@
 is not refused; its equidistant feature (``servo/features/equidistant.py``) turns the chain toward
 it (the paper's law on at most WIDE_ERROR_MAX; the human shift once it is in view), then the
 perspective features take over once it is back within ``targets.BACK_IN_SIGHT`` of the line of sight, the
-error keyed all along. No bone turns faster than its speed limits allow (each axis at most its
-limit a frame); the issue's 20 degrees a frame is not met on this rig (bench/motion.py prints it)."""
+error keyed all along, and no bone turns more than 20 degrees between two frames
+(``session.MAX_BONE_TURN``)."""
 
 import math
 
@@ -40,14 +40,13 @@ def test_a_target_out_of_view_turns_the_eye_round_to_it(empty_scene, kind, degre
     ball.location = tuple(eye[:3, 3] + 2.0 * (turn @ forward))
     scene.render.fps, frames = 24, 72
     assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=frames) == {"FINISHED"}
-    bound = math.sqrt(3.0) * max(settings.eye_speed, settings.body_speed) / scene.render.fps
     previous, errors, seen = None, [], []
     for frame in range(1, frames + 1):
         scene.frame_set(frame)
         errors.append(armature["eye_servo_error"])
         rotations = _bone_rotations(armature)
-        if previous is not None:                             # within the speed limits, every frame
-            assert _largest_turn(previous, rotations) <= bound + 1e-6, frame
+        if previous is not None:                             # no bone turns 20 degrees in a frame
+            assert _largest_turn(previous, rotations) <= math.radians(20.0) + 1e-6, frame
         previous = rotations
         world = np.array(camera.matrix_world)
         to_ball = np.array(ball.location) - world[:3, 3]
