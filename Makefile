@@ -64,6 +64,7 @@ bench: $(VENV)/.ready
 	$(PY) bench/bake.py
 	$(PY) bench/live.py
 	$(PY) bench/crowd.py
+	$(PY) bench/motion.py
 
 clean:
 	rm -rf dist out .pytest_cache
