@@ -122,14 +122,7 @@ def environment(scene, outside_location, outside_look_at, frames):
     H.look_at(outside, outside_look_at)
     scene.camera = outside
 
-    scene.frame_start, scene.frame_end = frames
-    scene.render.fps, scene.render.fps_base = 30, 1.0
-    scene.render.engine = "BLENDER_WORKBENCH"
-    scene.render.resolution_x, scene.render.resolution_y = 320, 240
-    scene.render.resolution_percentage = 100
-    scene.display.shading.light = "STUDIO"
-    scene.display.shading.color_type = "MATERIAL"
-    scene.view_settings.view_transform = "Standard"
+    H.set_sample_render(scene, frames)
     return outside
 
 

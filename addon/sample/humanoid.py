@@ -416,8 +416,14 @@ def build_tracking_scene(scene=None):
     ball = add_ball(scene, "Ball", BALL_START, 0.1)
     animate_ball(ball, [(1, BALL_START), (40, BALL_START), (120, BALL_END)])
 
-    scene.frame_start, scene.frame_end = 1, 120
+    set_sample_render(scene, (1, 120))
     scene.frame_set(1)
+    return TrackingScene(scene, arm, ball, outside, sun)
+
+
+def set_sample_render(scene, frames):
+    """The sample scenes' frame range, 30 fps and small Workbench renders (the demo and the experiments)."""
+    scene.frame_start, scene.frame_end = frames
     scene.render.fps, scene.render.fps_base = 30, 1.0
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.render.resolution_x, scene.render.resolution_y = 320, 240
@@ -425,4 +431,3 @@ def build_tracking_scene(scene=None):
     scene.display.shading.light = "STUDIO"
     scene.display.shading.color_type = "MATERIAL"
     scene.view_settings.view_transform = "Standard"
-    return TrackingScene(scene, arm, ball, outside, sun)
