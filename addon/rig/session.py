@@ -373,8 +373,8 @@ class RigSession:
             law, centring, human = self.law, None, False
         else:
             error, law, centring = self._human_gaze(error, q, dt)
-        # the eye leads while a shift is under way; then the whole chain may hold the gaze (an eye at
-        # its limit leaves the trunk's weak directions to do it: the leading weights would damp them)
+        # the eye leads while a shift is under way; then the whole chain's weights hold the gaze (an eye
+        # that landed at its limit leaves the trunk to finish, which the leading weights hold back)
         weights = self.leading_weights if human and self.shift.active else self.weights
         if human and len(primitives) == 1 and primitives[0].kind in ROLL_FREE:
             error, H, velocity = _with_torsion(error, H, velocity, R_wc, J)
