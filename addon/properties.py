@@ -97,6 +97,9 @@ class EyeServoRig(bpy.types.PropertyGroup):
     # checks that the object is a camera instead).
     camera: PointerProperty(name="Eye Camera", type=bpy.types.Object,
                             description="The camera parented to the eye bone: what the character sees")
+    right_camera: PointerProperty(name="Right Eye Camera", type=bpy.types.Object,
+                                  description="Two eyes: the camera parented to the right eye bone (the Eye Camera "
+                                  "then is the left eye's, and the Eye Bone the head both eyes hang from); empty: one eye")
     root_bone: StringProperty(name="Root Bone", description="First bone of the servoed chain (e.g. the abdomen)")
     eye_bone: StringProperty(name="Eye Bone", description="Bone that carries the eye camera; last bone of the chain")
     gain: FloatProperty(name="Gain", default=3.0, min=0.01, soft_max=20.0, unit="NONE",

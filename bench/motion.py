@@ -11,7 +11,12 @@ and, for a ball 180 degrees behind the eye (the issue's goal: no refusal, no bon
 
     behind rig=humanoid style=HUMAN refused=False largest_bone_turn_deg=... final_off_ball_deg=...
 
-    .venv/bin/python bench/motion.py [--rigs=humanoid,rigify] [--styles=HUMAN,PAPER]
+and, for the rigs with two eyes, a ball straight ahead 0.3 m and 20 m away (the goals: each eye's
+miss under 1 % of the width near; vergence within 1 degree of parallel far):
+
+    vergence rig=rigify_eyes distance_m=0.3 miss_left=... miss_right=... vergence_deg=... geometric_vergence_deg=...
+
+    .venv/bin/python bench/motion.py [--rigs=humanoid,rigify,humanoid_eyes,rigify_eyes] [--styles=HUMAN,PAPER]
 """
 
 import os
@@ -23,7 +28,8 @@ if ROOT not in sys.path:
 
 import bpy  # noqa: E402
 
-from sample_scenes.gaze_shift import DISTANCE, FPS, FRAMES, RIGS, SHIFT_DEG, measure, measure_behind  # noqa: E402
+from sample_scenes.gaze_shift import (DISTANCE, FPS, FRAMES, RIGS, SHIFT_DEG, TWO_EYED, measure,  # noqa: E402
+                                      measure_behind, measure_vergence)
 
 
 def main(argv):
@@ -43,6 +49,11 @@ def main(argv):
                 behind = measure_behind(rig, style)
                 text = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in behind.items())
                 print(f"behind rig={rig} style={style} {text}", flush=True)
+            if rig in TWO_EYED:
+                for distance in (0.3, 20.0):
+                    figures = measure_vergence(rig, distance)
+                    text = " ".join(f"{k}={v:.3g}" for k, v in figures.items())
+                    print(f"vergence rig={rig} distance_m={distance:g} {text}", flush=True)
     finally:
         import addon_utils
         addon_utils.disable("rigify", default_set=True)

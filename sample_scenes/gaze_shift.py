@@ -3,7 +3,13 @@
 
 * humanoid: the sample 9-DoF humanoid (its ``eye`` bone is a joint of its own, +-30/40 degrees);
 * rigify: Blender's human metarig with an ``eye`` bone added under ``spine.006`` between the eyes,
-  Limit Rotation +-0.6 rad on its X and Z (its Y locked), chain from ``spine.001``.
+  Limit Rotation +-0.6 rad on its X and Z (its Y locked), chain from ``spine.001``;
+* humanoid_eyes, rigify_eyes: the same with two eyes (Set Up Eye's Two Eyes): the humanoid built with
+  ``eye.L``/``eye.R`` (6.6 cm apart), the metarig's own ``eye.L``/``eye.R`` (10.4 cm apart) limited
+  as the one eye; a camera on each.
+
+With two eyes the gaze is the mean of the two lines of sight, and the miss, the eye-in-head angle,
+its speed and the torsion are the worse eye's.
 
 ``figures`` (``bench/motion.py`` prints them, ``tests/blender/test_human_gaze.py`` checks them):
 
@@ -18,6 +24,9 @@
 * reversals: channel values that move back and forth by more than 1e-4 rad after settle_s;
 * torsion_deg: the largest roll of the eye camera about its line of sight (the angle between the
   image's up and the world's up seen in the image plane).
+
+``measure_vergence`` (two eyes): a ball straight ahead at a given distance; each eye's miss and the
+angle between the two lines of sight (vergence) against the angle the eyes' centres make at the ball.
 
 ``run_gaze_shift`` is ``make scenarios``' gaze-shift scene.
 """
@@ -55,11 +64,43 @@ def _humanoid(scene):
     return armature
 
 
-def _rigify(scene):
+def _humanoid_eyes(scene):
+    from addon.sample.humanoid import build_humanoid
+    armature = build_humanoid(scene, chain="9DOF", two_eyes=True)
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.eye_servo.setup(eye_bone="head", root_bone="abdomen", two_eyes=True)
+    return armature
+
+
+def _limit_eye(bone):
+    """An eye bone in XYZ Euler, its roll (Y) locked, Limit Rotation +-0.6 rad on X and Z."""
+    bone.rotation_mode = "XYZ"
+    bone.lock_rotation = (False, True, False)
+    limit = bone.constraints.new("LIMIT_ROTATION")
+    limit.owner_space = "LOCAL"
+    for axis in "xz":
+        setattr(limit, f"use_limit_{axis}", True)
+        setattr(limit, f"min_{axis}", -0.6)
+        setattr(limit, f"max_{axis}", 0.6)
+
+
+def _metarig():
     import addon_utils
     addon_utils.enable("rigify", default_set=True)
     bpy.ops.object.armature_human_metarig_add()
-    armature = bpy.context.active_object
+    return bpy.context.active_object
+
+
+def _rigify_eyes(scene):
+    armature = _metarig()
+    for name in ("eye.L", "eye.R"):
+        _limit_eye(armature.pose.bones[name])
+    bpy.ops.eye_servo.setup(two_eyes=True, root_bone="spine.001")
+    return armature
+
+
+def _rigify(scene):
+    armature = _metarig()
     data = armature.data
     bpy.ops.object.mode_set(mode="EDIT")
     eye = data.edit_bones.new("eye")
@@ -70,20 +111,14 @@ def _rigify(scene):
     eye.parent = data.edit_bones["spine.006"]
     eye.use_deform = False
     bpy.ops.object.mode_set(mode="OBJECT")
-    bone = armature.pose.bones["eye"]
-    bone.rotation_mode = "XYZ"
-    bone.lock_rotation = (False, True, False)
-    limit = bone.constraints.new("LIMIT_ROTATION")
-    limit.owner_space = "LOCAL"
-    for axis in "xz":
-        setattr(limit, f"use_limit_{axis}", True)
-        setattr(limit, f"min_{axis}", -0.6)
-        setattr(limit, f"max_{axis}", 0.6)
+    _limit_eye(armature.pose.bones["eye"])
     bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine.001")
     return armature
 
 
-RIGS = {"humanoid": _humanoid, "rigify": _rigify}
+RIGS = {"humanoid": _humanoid, "rigify": _rigify, "humanoid_eyes": _humanoid_eyes, "rigify_eyes": _rigify_eyes}
+#: the rigs with two eyes
+TWO_EYED = ("humanoid_eyes", "rigify_eyes")
 
 
 def _yaw(vector):
@@ -93,7 +128,7 @@ def _yaw(vector):
 class GazeShiftScene:
     """A rig set up with a POINT target on a ball ``shift`` degrees to its side, DISTANCE from its eye."""
 
-    def __init__(self, rig, style, shift=SHIFT_DEG):
+    def __init__(self, rig, style, shift=SHIFT_DEG, distance=DISTANCE):
         bpy.ops.wm.read_factory_settings(use_empty=True)
         load_addon()
         scene = self.scene = bpy.context.scene
@@ -104,14 +139,17 @@ class GazeShiftScene:
         settings.gaze_style = style
         bpy.context.view_layer.update()
         camera = self.camera = settings.camera
+        self.cameras = [camera] + ([settings.right_camera] if settings.right_camera else [])
         start = np.array(camera.matrix_world)
         self.forward = -start[:3, 2] / np.linalg.norm(start[:3, 2])
+        middle = np.mean([np.array(c.matrix_world)[:3, 3] for c in self.cameras], axis=0)    # between the eyes
         turn = np.array(Matrix.Rotation(math.radians(shift), 3, "Z"))
-        ball = self.ball = _ball(scene, tuple(start[:3, 3] + DISTANCE * (turn @ self.forward)))
+        ball = self.ball = _ball(scene, tuple(middle + distance * (turn @ self.forward)))
         ball.select_set(True)
         bpy.context.view_layer.objects.active = armature
         bpy.ops.eye_servo.target_add(kind="POINT")
-        self.head = armature.data.bones[settings.eye_bone].parent.name
+        # the head: what the eye bone hangs from (with two eyes, the Eye Bone itself)
+        self.head = settings.eye_bone if settings.right_camera else armature.data.bones[settings.eye_bone].parent.name
         head_rest = np.array(armature.matrix_world @ armature.pose.bones[self.head].matrix)[:3, :3]
         self.ahead_in_head = head_rest.T @ self.forward            # straight ahead, in the head's frame
 
@@ -121,23 +159,27 @@ class GazeShiftScene:
     def series(self):
         """Per frame: time (s), gaze yaw, head yaw (degrees from the start), eye-in-head angle, the
         ball's miss (fraction of the image width), torsion (degrees); and the chain's channel values."""
-        scene, armature, camera, settings = self.scene, self.armature, self.camera, self.armature.eye_servo
+        scene, armature, settings = self.scene, self.armature, self.armature.eye_servo
         rows, channels = [], []
         chain = _chain(settings, armature)
         for frame in range(1, FRAMES + 1):
             scene.frame_set(frame)
-            world = np.array(camera.matrix_world)
-            sight = -world[:3, 2] / np.linalg.norm(world[:3, 2])
             head = np.array(armature.matrix_world @ armature.pose.bones[self.head].matrix)[:3, :3]
             ahead = head @ self.ahead_in_head
-            view = world_to_camera_view(scene, camera, self.ball.location)
-            miss = math.hypot(view.x - 0.5, (view.y - 0.5) * scene.render.resolution_y / scene.render.resolution_x)
-            up_in_image = np.array([0.0, 0.0, 1.0]) - sight[2] * sight
-            image_up = world[:3, 1] / np.linalg.norm(world[:3, 1])
-            torsion = math.degrees(math.atan2(np.cross(up_in_image, image_up) @ sight, up_in_image @ image_up))
-            eye_in_head = math.degrees(math.acos(np.clip(sight @ ahead / np.linalg.norm(ahead), -1, 1)))
-            rows.append(((frame - 1) / FPS, _yaw(sight) - _yaw(self.forward), _yaw(ahead) - _yaw(self.forward),
-                         eye_in_head, miss, torsion))
+            sights, misses, torsions, in_head = [], [], [], []
+            for camera in self.cameras:
+                world = np.array(camera.matrix_world)
+                sight = -world[:3, 2] / np.linalg.norm(world[:3, 2])
+                view = world_to_camera_view(scene, camera, self.ball.location)
+                misses.append(math.hypot(view.x - 0.5, (view.y - 0.5) * scene.render.resolution_y / scene.render.resolution_x))
+                up_in_image = np.array([0.0, 0.0, 1.0]) - sight[2] * sight
+                image_up = world[:3, 1] / np.linalg.norm(world[:3, 1])
+                torsions.append(math.degrees(math.atan2(np.cross(up_in_image, image_up) @ sight, up_in_image @ image_up)))
+                in_head.append(math.degrees(math.acos(np.clip(sight @ ahead / np.linalg.norm(ahead), -1, 1))))
+                sights.append(sight)
+            gaze = np.mean(sights, axis=0)
+            rows.append(((frame - 1) / FPS, _yaw(gaze) - _yaw(self.forward), _yaw(ahead) - _yaw(self.forward),
+                         max(in_head), max(misses), max(torsions, key=abs)))
             channels.append([v for b in armature.pose.bones if b.name in chain
                              for v in (tuple(b.rotation_quaternion) + tuple(b.rotation_euler))])
         scene.frame_set(1)
@@ -164,19 +206,48 @@ def figures(rows, channels):
             "reversals": reversals, "torsion_deg": float(np.abs(torsion).max()), "final_gaze_deg": float(gaze[-1])}
 
 
+def vergence_now(cameras):
+    """The angle (degrees) between the lines of sight of two cameras."""
+    a, b = (-np.array(c.matrix_world)[:3, 2] for c in cameras)
+    return math.degrees(math.acos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1.0, 1.0)))
+
+
+def measure_vergence(rig, distance, style="HUMAN"):
+    """Two eyes on a ball straight ahead ``distance`` m away, baked: each eye's miss (fraction of the image
+    width) at the end and at most over the last half second, the vergence (degrees) at the end and the
+    vergence the eyes' centres make at the ball then (what fixating it takes)."""
+    shift = GazeShiftScene(rig, style, shift=0.0, distance=distance)
+    shift.bake()
+    scene, cameras, ball = shift.scene, shift.cameras, shift.ball
+    misses = []
+    for frame in range(FRAMES - FPS // 2, FRAMES + 1):
+        scene.frame_set(frame)
+        view = [world_to_camera_view(scene, c, ball.location) for c in cameras]
+        misses.append([math.hypot(v.x - 0.5, (v.y - 0.5) * scene.render.resolution_y / scene.render.resolution_x)
+                       for v in view])
+    to_ball = [np.array(ball.location) - np.array(c.matrix_world)[:3, 3] for c in cameras]
+    geometric = math.degrees(math.acos(np.clip(to_ball[0] @ to_ball[1] / np.prod([np.linalg.norm(v) for v in to_ball]),
+                                               -1.0, 1.0)))
+    return {"miss_left": misses[-1][0], "miss_right": misses[-1][1], "worst_miss_last_half_s": float(np.max(misses)),
+            "vergence_deg": vergence_now(cameras), "geometric_vergence_deg": geometric}
+
+
 def measure_behind(rig, style):
     """A ball 180 degrees behind the eye: whether the bake was refused, the largest turn of any
-    bone's own rotation between two frames (degrees), and where the eye looks at the end (degrees
-    off the ball)."""
+    bone's own rotation between two frames (degrees), where the eye looks at the end (degrees
+    off the ball) and, with two eyes, the largest vergence on the way (degrees: eyes that cross or
+    splay would show it)."""
     shift = GazeShiftScene(rig, style, shift=180.0)
     try:
         refused = bpy.ops.eye_servo.bake(frame_start=1, frame_end=FRAMES) != {"FINISHED"}
     except RuntimeError:
         refused = True
     scene, armature, camera = shift.scene, shift.armature, shift.camera
-    largest, previous = 0.0, None
+    largest, previous, vergence = 0.0, None, 0.0
     for frame in range(1, FRAMES + 1):
         scene.frame_set(frame)
+        if len(shift.cameras) == 2:
+            vergence = max(vergence, vergence_now(shift.cameras))
         rotations = [np.array(b.matrix_basis.to_3x3()) for b in armature.pose.bones]
         if previous is not None:
             largest = max(largest, max(math.degrees(math.acos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0)))
@@ -185,7 +256,10 @@ def measure_behind(rig, style):
     world = np.array(camera.matrix_world)
     to_ball = np.array(shift.ball.location) - world[:3, 3]
     off = math.degrees(math.acos(np.clip(-world[:3, 2] @ to_ball / np.linalg.norm(to_ball), -1.0, 1.0)))
-    return {"refused": refused, "largest_bone_turn_deg": largest, "final_off_ball_deg": off}
+    result = {"refused": refused, "largest_bone_turn_deg": largest, "final_off_ball_deg": off}
+    if len(shift.cameras) == 2:
+        result["largest_vergence_deg"] = vergence
+    return result
 
 
 def measure(rig, style):
@@ -223,7 +297,8 @@ def run_gaze_shift(out):
 
 
 def _chain(settings, armature):
-    names, bone = [], armature.data.bones[settings.eye_bone]
+    names = [settings.camera.parent_bone, settings.right_camera.parent_bone] if settings.right_camera else []
+    bone = armature.data.bones[settings.eye_bone]
     while bone is not None:
         names.append(bone.name)
         if bone.name == settings.root_bone:

@@ -142,10 +142,12 @@ class Bake:
             armature = chain.armature.evaluated_get(depsgraph)
             bones = armature.pose.bones
             parent = bones[chain.bones[0]].parent
-            eye = armature.matrix_world @ bones[chain.bones[-1]].matrix
-            offset = eye.inverted_safe() @ chain.camera.evaluated_get(depsgraph).matrix_world
+            offsets = []
+            for eye, camera in zip(chain.eyes, chain.cameras):
+                eye_world = armature.matrix_world @ bones[chain.bones[eye]].matrix
+                offsets.extend(eye_world.inverted_safe() @ camera.evaluated_get(depsgraph).matrix_world)
             return np.array([*armature.matrix_world, *(parent.matrix if parent is not None else Matrix.Identity(4)),
-                             *offset])
+                             *offsets])
 
         def differs(ours, theirs):
             return float(np.abs(ours - theirs).max()) > CHECK_TOLERANCE * (1.0 + float(np.abs(theirs).max()))

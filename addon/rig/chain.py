@@ -1,7 +1,10 @@
 """The chain model: which pose-bone channels the servo drives, and their limits.
 
 The chain is the contiguous parent chain from a root bone down to the eye bone (the bone
-the eye camera is parented to). Its joint coordinates q are, per bone, the rotation as
+the eye camera is parented to). With two eyes (``right_camera`` set, issue 13) it is a tree:
+the trunk from the root to the head (``eye_bone``), then one branch per eye, the eye bone that
+carries that eye's camera; bones between the head and an eye (Rigify's ``face``) carry the eye
+without being driven (they are not chain bones: their pose is part of the eye's offset). Its joint coordinates q are, per bone, the rotation as
 Euler angles in the order of the bone's Limit Rotation constraint (so the constraint's
 limits are a box in q), or the bone's own Euler order, or XYZ; a bone's degrees of
 freedom are the axes that are not locked (``lock_rotation``) and not pinned by a
@@ -56,16 +59,43 @@ class Chain:
     weights: np.ndarray
     rotation_modes: List[str] = field(default_factory=list)
     eye_joint: bool = False                # the eye bone is an eye of its own, not the head (``is_eye_bone``)
+    parents: List[int] = field(default_factory=list)    # per bone: its parent's index in ``bones`` (-1: the root)
+    eyes: List[int] = field(default_factory=list)       # the bones that carry the eye cameras (one or two)
+    cameras: List[object] = field(default_factory=list)  # one per eye: left then right
+
+    def __post_init__(self):
+        if not self.parents:
+            self.parents = list(range(-1, len(self.bones) - 1))
+        if not self.eyes:
+            self.eyes = [len(self.bones) - 1]
+        if not self.cameras:
+            self.cameras = [self.camera]
 
     @property
     def size(self):
         return len(self.dofs)
 
     @property
+    def binocular(self):
+        return len(self.eyes) == 2
+
+    def path_to(self, bone):
+        """The indices of ``bone`` and the chain bones above it."""
+        found = []
+        while bone >= 0:
+            found.append(bone)
+            bone = self.parents[bone]
+        return found
+
+    def moves_eye(self, eye):
+        """(n,) bool: the DoFs that move eye ``eye`` (0: the first camera): its trunk and its own branch."""
+        path = set(self.path_to(self.eyes[eye]))
+        return np.array([d.bone in path for d in self.dofs], dtype=bool)
+
+    @property
     def eye_mask(self):
-        """(n,) bool: the DoFs of the eye bone when it is an eye joint (none otherwise)."""
-        last = len(self.bones) - 1
-        return np.array([self.eye_joint and d.bone == last and d.kind == "ROTATION" for d in self.dofs], dtype=bool)
+        """(n,) bool: the DoFs of the eye bones when they are eye joints (none otherwise)."""
+        return np.array([self.eye_joint and d.bone in self.eyes and d.kind == "ROTATION" for d in self.dofs], dtype=bool)
 
     @property
     def eye_centre(self):
@@ -238,10 +268,11 @@ def check_even_scale(chain, armature, camera):
             raise RigError(f"bone '{name}' turns in a frame scaled unevenly ({_scales(scale)} in the world) by the "
                            f"scale of {above}, so its joints would not turn the eye rigidly: give them the same scale "
                            "on every axis")
-    depth = len(pose[chain.bones[-1]].parent_recursive) + 1
-    if _columns(camera.matrix_world.to_3x3())[1] > EVEN_SCALE_TOLERANCE + SCALE_NOISE_PER_BONE * depth:
-        raise RigError(f"the eye camera '{camera.name}' is sheared (its axes are not square to each other, by an "
-                       "unevenly scaled parent): give the eye bone and the camera the same scale on every axis")
+    for camera, eye in zip(camera if isinstance(camera, (list, tuple)) else [camera], chain.eyes):
+        depth = len(pose[chain.bones[eye]].parent_recursive) + 1
+        if _columns(camera.matrix_world.to_3x3())[1] > EVEN_SCALE_TOLERANCE + SCALE_NOISE_PER_BONE * depth:
+            raise RigError(f"the eye camera '{camera.name}' is sheared (its axes are not square to each other, by an "
+                           "unevenly scaled parent): give the eye bone and the camera the same scale on every axis")
 
 
 def linked_reason(armature):
@@ -275,22 +306,28 @@ def build_chain(armature, settings):
     if reason:
         raise RigError(reason)
     camera = settings.camera
+    right = getattr(settings, "right_camera", None)
     if camera is None:
         raise RigError(f"'{armature.name}' has no eye camera: run Set Up Eye on its eye bone")
-    if camera.type != "CAMERA":
-        raise RigError(f"the eye camera '{camera.name}' is not a camera")
-    if camera.data.type != "PERSP":
-        raise RigError(f"the eye camera '{camera.name}' must be a perspective camera")
-    if camera.parent != armature or camera.parent_type != "BONE":
-        raise RigError(f"the eye camera '{camera.name}' must be parented to a bone of '{armature.name}' (parent type Bone)")
-    eye = settings.eye_bone or camera.parent_bone
-    if camera.parent_bone != eye:
-        raise RigError(f"the eye camera '{camera.name}' is parented to bone '{camera.parent_bone}', not to the eye bone '{eye}'")
-    root = settings.root_bone or eye
-    names = bone_chain(armature, root, eye)
+    for one in (camera, right) if right is not None else (camera,):
+        _check_camera(one, armature)
+    if right is None:
+        eye = settings.eye_bone or camera.parent_bone
+        if camera.parent_bone != eye:
+            raise RigError(f"the eye camera '{camera.name}' is parented to bone '{camera.parent_bone}', not to the eye bone '{eye}'")
+        root = settings.root_bone or eye
+        names = bone_chain(armature, root, eye)
+        parents, eyes, cameras = list(range(-1, len(names) - 1)), [len(names) - 1], [camera]
+    else:
+        names, parents, eyes = _two_eye_tree(armature, settings, camera, right)
+        cameras = [camera, right]
     check_constraints(armature, names)
 
     orders, dofs, lower, upper, speeds, weights, modes = [], [], [], [], [], [], []
+    depths = [0] * len(names)
+    for index, parent in enumerate(parents):
+        depths[index] = depths[parent] + 1 if parent >= 0 else 0
+    levels = max(depths) + 1
     for index, name in enumerate(names):
         pose_bone = armature.pose.bones[name]
         order = q_order(pose_bone)
@@ -302,8 +339,8 @@ def build_chain(armature, settings):
                 dofs.append(Dof(index, "ROTATION", axis))
                 lower.append(low[axis])
                 upper.append(high[axis])
-                speeds.append(settings_speed(settings, index, len(names)))
-                weights.append(settings_weight(settings, index, len(names)))
+                speeds.append(settings_speed(settings, depths[index], levels))
+                weights.append(settings_weight(settings, depths[index], levels))
     if settings.use_root_translation:
         pose_bone = armature.pose.bones[names[0]]
         low, high = location_limits(pose_bone)
@@ -317,11 +354,58 @@ def build_chain(armature, settings):
     if not dofs:
         raise RigError(f"the chain {names[0]} -> {names[-1]} has no free rotation axis (all locked)")
     return Chain(armature, camera, names, orders, dofs, np.array(lower), np.array(upper),
-                 np.array(speeds), np.array(weights), modes, is_eye_bone(names))
+                 np.array(speeds), np.array(weights), modes, len(eyes) == 2 or is_eye_bone(names),
+                 parents, eyes, cameras)
+
+
+def _check_camera(camera, armature):
+    if camera.type != "CAMERA":
+        raise RigError(f"the eye camera '{camera.name}' is not a camera")
+    if camera.data.type != "PERSP":
+        raise RigError(f"the eye camera '{camera.name}' must be a perspective camera")
+    if camera.parent != armature or camera.parent_type != "BONE":
+        raise RigError(f"the eye camera '{camera.name}' must be parented to a bone of '{armature.name}' (parent type Bone)")
+
+
+def _two_eye_tree(armature, settings, left, right):
+    """(bone names, parent indices, eye indices) of a two-eye chain: the trunk from the root bone to
+    the head (``settings.eye_bone``), then the left and the right eye bones (the bones the cameras
+    are parented to), each hanging from the head (the bones between are not driven)."""
+    head = settings.eye_bone
+    if not head:
+        raise RigError(f"'{armature.name}' has two eye cameras but no head bone (Eye Bone): run Set Up Eye again")
+    eyes = (left.parent_bone, right.parent_bone)
+    if eyes[0] == eyes[1]:
+        raise RigError(f"both eye cameras '{left.name}' and '{right.name}' are on bone '{eyes[0]}': give each eye its own bone")
+    trunk = bone_chain(armature, settings.root_bone or head, head)
+    for eye, camera in zip(eyes, (left, right)):
+        if eye == head or eye in trunk:
+            raise RigError(f"the eye camera '{camera.name}' is on bone '{eye}', which is not below the head '{head}': "
+                           "with two eyes each camera goes on an eye bone of its own")
+        bone_chain(armature, head, eye)        # checked: the eye hangs from the head
+    head_index = len(trunk) - 1
+    return trunk + list(eyes), list(range(-1, len(trunk) - 1)) + [head_index, head_index], [len(trunk), len(trunk) + 1]
+
+
+def carriers(armature, chain):
+    """Per chain bone: the names of the bones between it and its chain parent, from the top (the
+    bones that carry an eye without being driven, e.g. Rigify's ``face``); empty for most."""
+    bones = armature.data.bones
+    out = []
+    for index, parent in enumerate(chain.parents):
+        between = []
+        if parent >= 0:
+            bone = bones[chain.bones[index]].parent
+            while bone is not None and bone.name != chain.bones[parent]:
+                between.append(bone.name)
+                bone = bone.parent
+        out.append(between[::-1])
+    return out
 
 
 def settings_speed(settings, index, count):
-    """Speed limit (rad/s) of a chain bone: eyes fast, spine slow (linear along the chain)."""
+    """Speed limit (rad/s) of a chain bone at depth ``index`` of ``count`` levels: eyes fast, spine
+    slow (linear along the chain)."""
     t = index / max(1, count - 1)
     return settings.body_speed + t * (settings.eye_speed - settings.body_speed)
 

@@ -61,8 +61,9 @@ def basis_inverse(rotation, location, scale):
     return inverse
 
 
-def chain_jacobian(chain, state, armature_world, pose_matrices, camera_world, locations, scales):
-    """J (6 x n) of the eye camera, from the pose matrices of the chain bones (armature space).
+def chain_jacobian(chain, state, armature_world, pose_matrices, camera_world, locations, scales, eye=0):
+    """J (6 x n) of eye camera ``eye`` (at ``camera_world``), from the pose matrices of the chain
+    bones (armature space); with two eyes, the columns of the other eye's joints are zero.
 
     ``locations``/``scales`` are the bones' basis location and scale (the basis rotation
     comes from ``state``).
@@ -70,7 +71,10 @@ def chain_jacobian(chain, state, armature_world, pose_matrices, camera_world, lo
     axes, pivots = joint_axes(chain, state, armature_world, pose_matrices, locations, scales)
     R_wc, origin = camera_frame(camera_world)
     prismatic = np.array([d.kind == "LOCATION" for d in chain.dofs])
-    return camera_jacobian(axes, pivots, prismatic, R_wc, origin), R_wc, origin
+    J = camera_jacobian(axes, pivots, prismatic, R_wc, origin)
+    if chain.binocular:
+        J = J * chain.moves_eye(eye)
+    return J, R_wc, origin
 
 
 def joint_axes(chain, state, armature_world, pose_matrices, locations, scales):
@@ -132,30 +136,43 @@ def affine_inverse(matrix):
 class ChainModel:
     """Forward kinematics of the chain from q: armature-space pose matrices and the camera's world matrix.
 
-    Built from the evaluated scene once (rest offsets, the root's parent pose, the camera's
-    offset from the eye bone, the bones' location and scale channels); ``update_root`` takes
+    Built from the evaluated scene once (rest offsets, the root's parent pose, each camera's
+    offset from its eye bone, the bones' location and scale channels; the pose of any bone
+    between a bone and its chain parent, which the chain does not drive); ``update_root`` takes
     the root's parent pose and the armature's world matrix of a new frame. The bake's hot
     path runs on mathutils matrices (single precision, as Blender's own evaluation): on
     4x4 matrices its products cost a tenth of numpy's call overhead.
     """
 
     def __init__(self, chain, armature_world, parent_matrix, pose_matrices, camera_world, locations, scales):
+        from .chain import carriers
         armature = chain.armature.data.bones
+        pose = chain.armature.pose.bones
         self.chain = chain
         self.locations = np.array(locations, dtype=float).reshape(-1, 3)
         self.scales = np.array(scales, dtype=float).reshape(-1, 3)
         rest_offsets = []
-        for index, name in enumerate(chain.bones):
+        for index, (name, between) in enumerate(zip(chain.bones, carriers(chain.armature, chain))):
             bone = armature[name]
             rest = np.array(bone.matrix_local)
-            if index == 0:
+            parent = chain.parents[index]
+            if parent < 0:
                 parent_rest = np.array(bone.parent.matrix_local) if bone.parent else np.eye(4)
             else:
-                parent_rest = np.array(armature[chain.bones[index - 1]].matrix_local)
-            rest_offsets.append(affine_inverse(parent_rest) @ rest)
+                parent_rest = np.array(armature[chain.bones[parent]].matrix_local)
+            offset = np.eye(4)
+            for carrier in between:          # a bone the chain does not drive: its pose now, kept
+                carrier_rest = np.array(armature[carrier].matrix_local)
+                offset = offset @ affine_inverse(parent_rest) @ carrier_rest @ np.array(pose[carrier].matrix_basis)
+                parent_rest = carrier_rest
+            rest_offsets.append(offset @ affine_inverse(parent_rest) @ rest)
         self.rest_offsets = np.array(rest_offsets)
-        eye_world = np.asarray(armature_world, dtype=float) @ np.asarray(pose_matrices[-1], dtype=float)
-        self.camera_offset = affine_inverse(eye_world) @ np.asarray(camera_world, dtype=float)
+        cameras = np.asarray(camera_world, dtype=float).reshape(-1, 4, 4)
+        armature_world = np.asarray(armature_world, dtype=float)
+        self.camera_offsets = [affine_inverse(armature_world @ np.asarray(pose_matrices[eye], dtype=float)) @ world
+                               for eye, world in zip(chain.eyes, cameras)]
+        self.camera_offset = self.camera_offsets[0]
+        self._moves = [chain.moves_eye(k) for k in range(len(chain.eyes))] if chain.binocular else None
         self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
         self.armature_world = self.parent_matrix = None
         self._prepare()
@@ -164,8 +181,9 @@ class ChainModel:
     @staticmethod
     def exact(chain):
         """None when the model reproduces Blender's evaluation, else the reason it may not."""
+        from .chain import carriers
         armature = chain.armature.data.bones
-        for name in chain.bones:
+        for name in chain.bones + [b for between in carriers(chain.armature, chain) for b in between]:
             bone = armature[name]
             if not bone.use_inherit_rotation or bone.inherit_scale != "FULL" or not bone.use_local_location \
                     or bone.use_relative_parent:
@@ -188,7 +206,7 @@ class ChainModel:
         """The mathutils constants of the hot path (3x3 and 4x4 products cost ~0.05 us there,
         against ~0.7 us for a numpy call on arrays this small)."""
         self._rest = [Matrix(r.tolist()) for r in self.rest_offsets]
-        self._offset = Matrix(self.camera_offset.tolist())
+        self._offsets = [Matrix(offset.tolist()) for offset in self.camera_offsets]
         self._locations = [Vector(v) for v in self.locations]
         self._scale_vectors = [Vector(v) for v in self.scales]
         self._plan = []                 # per DoF: (bone, stage of its Euler angle or -1, location axis or -1)
@@ -219,15 +237,15 @@ class ChainModel:
         matrix = self._parent
         matrices, frames, angles = [], [], []
         locations = self._locations if location is None else [Vector(location), *self._locations[1:]]
-        for values, rest, order, location_now, scale in zip(eulers, self._rest, self.chain.orders, locations,
-                                                            self._scale_vectors):
-            frame = matrix @ rest
+        for values, rest, order, location_now, scale, parent in zip(eulers, self._rest, self.chain.orders, locations,
+                                                                    self._scale_vectors, self.chain.parents):
+            frame = (matrix if parent == len(matrices) - 1 else (matrices[parent] if parent >= 0 else self._parent)) @ rest
             euler = Euler(values, order)
             matrix = frame @ Matrix.LocRotScale(location_now, euler, scale)
             matrices.append(matrix)
             frames.append(frame)
             angles.append(euler)
-        result = (matrices, frames, angles, self._camera(matrices))
+        result = (matrices, frames, angles, [self._camera(matrices, eye) for eye in range(len(self._offsets))])
         self._last = (key, result)
         return result
 
@@ -235,26 +253,28 @@ class ChainModel:
         """Armature-space matrices of the chain bones for ``state`` (bones, 4, 4)."""
         return np.array([np.array(m) for m in self._forward(state)[0]])
 
-    def camera_world(self, pose_matrices):
-        return self.armature_world @ pose_matrices[-1] @ self.camera_offset
+    def camera_world(self, pose_matrices, eye=0):
+        return self.armature_world @ pose_matrices[self.chain.eyes[eye]] @ self.camera_offsets[eye]
 
-    def _camera(self, matrices):
-        """(x, y, z, origin, world -> camera rotation) of the eye camera in the core's convention
+    def _camera(self, matrices, eye=0):
+        """(x, y, z, origin, world -> camera rotation) of eye camera ``eye`` in the core's convention
         (x right, y down, z forward), world; the rotation's rows are x, y, z."""
-        camera = self._world @ matrices[-1] @ self._offset
+        camera = self._world @ matrices[self.chain.eyes[eye]] @ self._offsets[eye]
         columns = camera.to_3x3().col
         x, y, z = columns[0].normalized(), -columns[1].normalized(), -columns[2].normalized()
         return x, y, z, camera.translation, Matrix((x, y, z))
 
-    def camera_pose(self, state):
-        """(R_wc, origin) of the eye camera for ``state``."""
-        x, y, z, origin, _ = self._forward(state)[3]
+    def camera_pose(self, state, eye=0):
+        """(R_wc, origin) of eye camera ``eye`` for ``state``."""
+        x, y, z, origin, _ = self._forward(state)[3][eye]
         return np.array((x, y, z)).T, np.array(origin)
 
-    def jacobian(self, state):
-        """(J, R_wc, origin, None) for ``state``: the camera twist's columns (camera frame)
-        of every DoF, a revolute joint about its Euler axis or the root's translation."""
-        matrices, frames, eulers, (_, _, _, origin, to_camera) = self._forward(state)
+    def jacobian(self, state, eye=0):
+        """(J, R_wc, origin, None) for ``state``: eye camera ``eye``'s twist's columns (camera frame)
+        of every DoF, a revolute joint about its Euler axis or the root's translation (with two
+        eyes, zero for the other eye's joints)."""
+        matrices, frames, eulers, cameras = self._forward(state)
+        _, _, _, origin, to_camera = cameras[eye]
         world = self._world
         linear_world = self._world_linear
         handedness = 1.0 if to_camera.determinant() >= 0.0 else -1.0     # w is an axial vector
@@ -275,6 +295,8 @@ class ChainModel:
                 axis = (linear_world @ frames[0].to_3x3()).col[location_axis]
                 columns.append((*(to_camera @ axis), 0.0, 0.0, 0.0))
         J = np.array(columns).T
+        if self._moves is not None:
+            J = J * self._moves[eye]
         return J, np.array(to_camera).T, np.array(origin), None
 
     def _euler_axes(self, frame, euler, bone):

@@ -58,7 +58,8 @@ def settings_signature(armature):
     return (s.camera.name if s.camera else "", s.root_bone, s.eye_bone, s.gain, s.limit_method, s.rho, s.rho1,
             s.feedforward, s.use_root_translation, s.body_weight, s.eye_weight, s.body_speed, s.eye_speed,
             s.walk_speed, targets, s.approach, s.behavior.enabled, s.behavior.threshold,
-            s.behavior.dwell_time, s.behavior.release_time, s.behavior.rearm_time)
+            s.behavior.dwell_time, s.behavior.release_time, s.behavior.rearm_time, s.gaze_style, s.recentre_rate,
+            s.right_camera.name if s.right_camera else "")
 
 
 def key_frame(armature, state, frame, error, labels, previous=None):

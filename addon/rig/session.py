@@ -7,6 +7,13 @@ the law's settings) and steps the servo: task from the targets, H = L J, q' from
 * ``evaluated``: from the depsgraph's pose matrices (exact: whatever Blender shows);
 * ``model``: from ``ChainModel``'s own forward kinematics (no armature re-evaluation),
   valid when nothing the servo reads depends on the chain's own pose (``model_blocker``).
+
+Two eyes (issue 13; ``servo/binocular.py``): each eye camera's task is read with its own J (the
+other eye's columns zero) and both are stacked in one H over the tree's joints, so each eye fixates
+and their vergence follows from the geometry. While a target is out of view of either eye, the
+first eye alone turns the chain round to it (two equidistant tasks seen from eyes 6 cm apart could
+pull the eyes apart on a target behind); the other eye's rows keep it parallel to the first
+(``binocular.parallel_task``).
 """
 
 import math
@@ -17,10 +24,11 @@ import numpy as np
 
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
+from ..servo.binocular import parallel_task
 from ..servo.features.torsion import torsion
 from ..servo.gaze_shift import GazeShift
 from ..servo.recentre import recentre_velocity
-from .chain import build_chain, check_even_scale
+from .chain import build_chain, carriers, check_even_scale
 from .errors import RigError
 from .keys import fcurves_of
 from .kinematics import ChainModel, chain_jacobian
@@ -68,6 +76,11 @@ def evaluated_chain(chain, depsgraph):
     parent_matrix = np.array(parent.matrix) if parent is not None else np.eye(4)
     camera_world = np.array(chain.camera.evaluated_get(depsgraph).matrix_world)
     return np.array(armature.matrix_world), matrices, camera_world, locations, scales, parent_matrix
+
+
+def evaluated_cameras(chain, depsgraph):
+    """The world matrices of the chain's eye cameras (one or two), from the depsgraph."""
+    return [np.array(camera.evaluated_get(depsgraph).matrix_world) for camera in chain.cameras]
 
 
 def evaluated_root(chain, depsgraph):
@@ -131,6 +144,22 @@ def _ik_reach(armature, names):
     return None
 
 
+#: Two eyes leading a gaze shift: the weight of the joints both eyes hang from, times this (see ``shared_weights``)
+SHARED_WEIGHT = 0.7
+
+
+def shared_weights(chain):
+    """The chain's weights, those of the joints both eyes hang from times SHARED_WEIGHT: each eye's task
+    pulls on the shared trunk, so in the weighted least-norm step the trunk counts more against each
+    eye's own joints than in a one-eyed chain, and the eyes lead less. Measured on Rigify's two eyes
+    (bench/motion.py, a 40 degree shift): untouched, the eyes lead at 274 deg/s (the one-eyed: 329);
+    halved, they take 31 degrees, enter their limits' zone and the gaze then settles in 0.54 s."""
+    if not chain.binocular:
+        return chain.weights
+    shared = chain.moves_eye(0) & chain.moves_eye(1)
+    return np.where(shared, SHARED_WEIGHT, 1.0) * chain.weights
+
+
 def _with_torsion(error, H, velocity, R_wc, J):
     """The law's task with the eye's torsion row under it (``servo/features/torsion.py``): one point
     or sphere leaves the eye's roll free, so Listing's law holds it at 0 with the gaze (a polygon or
@@ -156,6 +185,14 @@ def _bounded_out_of_view(error, rows, primitives, wide):
             if size > WIDE_ERROR_MAX:
                 error[rows_of] = part * (WIDE_ERROR_MAX / size)
     return error
+
+
+def _without_size_row(task, rows):
+    """(error, interaction, None) of ``task`` without the size row of the sphere at ``rows`` (x, y,
+    size): it waits while the eye walks toward the sphere (``servo/approach.py``)."""
+    keep = np.ones(task.error.size, dtype=bool)
+    keep[rows.stop - 1] = False
+    return task.error[keep], task.interaction[keep], None
 
 
 #: the largest error of a target out of view the paper's law servoes on (radians)
@@ -195,15 +232,18 @@ class RigSession:
         except ServoError as exc:
             raise RigError(str(exc)) from None
         self.intrinsics = intrinsics_of(self.chain.camera, scene)
+        self.eye_intrinsics = [intrinsics_of(camera, scene) for camera in self.chain.cameras]
+        self.sides = ("left_", "right_") if self.chain.binocular else ("",)
         self.motion = TargetMotion() if settings.feedforward else None
         self.human = settings.gaze_style == "HUMAN"
         self.shift = GazeShift()                  # the human gaze shift under way (its reference)
         self._tracking = {}                       # dt -> the law that tracks the shift's reference in one frame
         self.weights = self.leading_weights = self.chain.weights
         if self.human and self.chain.eye_joint:   # the eye leads: the rest of the chain is slower to move
-            self.leading_weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * self.chain.weights
+            self.leading_weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * shared_weights(self.chain)
         self.recentre_rate = settings.recentre_rate
-        self.wide = set()                       # the targets out of view (their equidistant features)
+        self.wides = [set() for _ in self.chain.cameras]    # per eye: the targets out of its view (equidistant)
+        self.wide = self.wides[0]
         self._rotation_bone = np.array([d.bone if d.kind == "ROTATION" else -1 for d in self.chain.dofs], dtype=int)
         self.eye_mask = self.chain.eye_mask                  # (read once: properties that build arrays)
         self.eye_centre = self.chain.eye_centre
@@ -252,10 +292,14 @@ class RigSession:
         reached = _ik_reach(armature, set(ancestors))
         if reached:
             return f"an IK constraint moves bone '{reached}', a parent of the chain"
-        camera = chain.camera
-        data_anim = camera.data.animation_data
-        if data_anim is not None and (data_anim.action is not None or len(data_anim.drivers)):
-            return f"the eye camera's lens '{camera.data.name}' is animated"
+        for between in carriers(armature, chain):
+            for name in between:
+                if any(path.startswith(bone_path(name)) for path in animated):
+                    return f"bone '{name}', which carries an eye, is animated"
+        for camera in chain.cameras:
+            data_anim = camera.data.animation_data
+            if data_anim is not None and (data_anim.action is not None or len(data_anim.drivers)):
+                return f"the eye camera's lens '{camera.data.name}' is animated"
         return None
 
     def model_blocker(self):
@@ -269,10 +313,15 @@ class RigSession:
                 return f"target '{target.object.name}' moves with the chain"
         if _depends_on(self.chain.camera.parent, self.armature, set()):
             return "the eye camera's parent depends on the chain"
-        camera = self.chain.camera
-        if any(not c.mute for c in camera.constraints) or camera_moves(camera):
-            return f"the eye camera '{camera.name}' moves on its bone"     # the model keeps its offset fixed
+        for camera in self.chain.cameras:
+            if any(not c.mute for c in camera.constraints) or camera_moves(camera):
+                return f"the eye camera '{camera.name}' moves on its bone"     # the model keeps its offset fixed
         animated = _animated_paths(self.armature)
+        for between in carriers(self.armature, self.chain):
+            for name in between:
+                if any(path.startswith(bone_path(name)) for path in animated) \
+                        or any(not c.mute for c in self.armature.pose.bones[name].constraints):
+                    return f"bone '{name}', which carries an eye, moves"      # the model keeps its pose
         moves_root = any(d.kind == "LOCATION" for d in self.chain.dofs)
         for index, name in enumerate(self.chain.bones):
             for channel in ("location", "scale"):
@@ -310,26 +359,42 @@ class RigSession:
     def check_frames(self, depsgraph):
         """``chain.check_even_scale`` on the depsgraph's chain (the own kinematics call it once, when
         they are made: they keep the bones' scales; the depsgraph path every step)."""
-        check_even_scale(self.chain, self.chain.armature.evaluated_get(depsgraph), self.chain.camera.evaluated_get(depsgraph))
+        check_even_scale(self.chain, self.chain.armature.evaluated_get(depsgraph),
+                         [camera.evaluated_get(depsgraph) for camera in self.chain.cameras])
 
     def ensure_model(self, depsgraph):
         """The ``ChainModel`` (built from the depsgraph on first use), its root's frame read from the
         depsgraph unless it is fixed (``static_root``)."""
         if self.model is None:
             self.check_frames(depsgraph)
-            armature_world, matrices, camera_world, locations, scales, parent_matrix = evaluated_chain(self.chain, depsgraph)
-            self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices, camera_world, locations, scales)
+            armature_world, matrices, _, locations, scales, parent_matrix = evaluated_chain(self.chain, depsgraph)
+            self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices,
+                                    evaluated_cameras(self.chain, depsgraph), locations, scales)
         if not self.static_root:
             self.model.update_root(*evaluated_root(self.chain, depsgraph))
         return self.model
 
-    def _camera_and_jacobian(self, state, depsgraph, use_model):
+    def _views(self, state, depsgraph, use_model):
+        """Per eye camera: (J, R_wc, origin)."""
         if use_model:
-            J, R_wc, origin, _ = self.ensure_model(depsgraph).jacobian(state)
-            return J, R_wc, origin
+            model = self.ensure_model(depsgraph)
+            return [model.jacobian(state, eye)[:3] for eye in range(len(self.chain.cameras))]
         self.check_frames(depsgraph)
-        armature_world, matrices, camera_world, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
-        return chain_jacobian(self.chain, state, armature_world, matrices, camera_world, locations, scales)
+        armature_world, matrices, _, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
+        return [chain_jacobian(self.chain, state, armature_world, matrices, world, locations, scales, eye)
+                for eye, world in enumerate(evaluated_cameras(self.chain, depsgraph))]
+
+    def _seen(self, primitives, views, with_readings):
+        """Per eye: the ``TaskReading`` of ``primitives`` from that eye (its out-of-view set kept)."""
+        return [tasks_for_camera(primitives, R_wc, origin, intrinsics, with_readings and eye == 0, wide=wide)
+                for eye, ((_, R_wc, origin), intrinsics, wide) in enumerate(zip(views, self.eye_intrinsics, self.wides))]
+
+    def _reported(self, readings):
+        """(error, labels) of every eye's task stacked (one eye: its task's)."""
+        if len(readings) == 1:
+            return readings[0].task.error, readings[0].task.labels
+        return (np.concatenate([r.task.error for r in readings]),
+                tuple(side + label for side, r in zip(self.sides, readings) for label in r.task.labels))
 
     def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None,
              primitives=None):
@@ -345,7 +410,8 @@ class RigSession:
         ``primitives``: the targets already placed at this frame (``TargetReader.along``), else they
         are placed from the depsgraph's evaluated matrices.
         """
-        J, R_wc, origin = self._camera_and_jacobian(state, depsgraph, use_model)
+        views = self._views(state, depsgraph, use_model)
+        J, R_wc, origin = views[0]
         if primitives is None:
             reader = self.reader or TargetReader(self.settings, self.intrinsics, self.spheres)
             primitives = reader.at(evaluated_world(depsgraph))
@@ -357,27 +423,48 @@ class RigSession:
                 self.reset_motion()
             if not primitives:
                 return self._rest_step(state, dt, rest_q)
-        reading = tasks_for_camera(primitives, R_wc, origin, self.intrinsics, with_readings, wide=self.wide)
-        task = reading.task
+        readings = self._seen(primitives, views, with_readings)
+        reading = readings[0]
+        reported, labels = self._reported(readings)
         if dt <= 0.0:
-            return StepOutcome(state, task.error, task.labels, reading.targets, None, primitives)
+            return StepOutcome(state, reported, labels, reading.targets, None, primitives)
         q = state.q
-        error, interaction, walk = self._two_phase(reading, primitives, J, R_wc, origin)
-        H = interaction @ J
+        wide = any(self.wides)
+        # while a target is out of either eye's view, the first eye alone turns the chain round to it
+        used = range(1 if wide else len(readings))
+        errors, rows = [], []
+        walk = None
+        for eye in used:
+            J_eye, R_eye, origin_eye = views[eye]
+            error, interaction, moved = self._two_phase(readings[eye], primitives, J_eye, R_eye, origin_eye, eye == 0)
+            if eye == 0:
+                walk = moved
+            errors.append(error)
+            rows.append(interaction @ J_eye)
+        error, H = (errors[0], rows[0]) if len(errors) == 1 else (np.concatenate(errors), np.vstack(rows))
         own = q if motion_q is None else motion_q
         velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
         human = self.human and dt <= HUMAN_LONGEST_FRAME
-        if self.wide:        # a target out of view: turn round to it by the plain law; the human shift once it is in view
-            error = _bounded_out_of_view(error, reading.rows, primitives, self.wide)
+        if wide:        # a target out of view: turn round to it by the plain law; the human shift once it is in view
+            error = _bounded_out_of_view(errors[0], readings[0].rows, primitives, self.wides[0])
             self.shift.reset()
             law, centring, human = self.law, None, False
+            if len(readings) > 1:          # the other eye looks where the first looks meanwhile
+                try:
+                    parallel, rows_parallel = parallel_task(views[0][1], views[0][0], views[1][1], views[1][0])
+                except ServoError as exc:
+                    raise RigError(str(exc)) from None
+                error, H = np.concatenate((error, parallel)), np.vstack((H, rows_parallel))
+                if velocity is not None:
+                    velocity = np.concatenate((velocity, np.zeros(2)))
         else:
             error, law, centring = self._human_gaze(error, q, dt)
         # the eye leads while a shift is under way; then the whole chain's weights hold the gaze (an eye
         # that landed at its limit leaves the trunk to finish, which the leading weights hold back)
         weights = self.leading_weights if human and self.shift.active else self.weights
         if human and len(primitives) == 1 and primitives[0].kind in ROLL_FREE:
-            error, H, velocity = _with_torsion(error, H, velocity, R_wc, J)
+            for eye in used:
+                error, H, velocity = _with_torsion(error, H, velocity, views[eye][1], views[eye][0])
         try:
             result = servo_step(H, error, q, dt, self.limits, law, weights, velocity, walk,
                                 self.reach_weights, centring, self.eye_mask)
@@ -389,7 +476,7 @@ class RigSession:
         result = self._within_bone_turn(result, dt)
         new_state = state.copy()
         new_state.q = q + result.velocity * dt
-        return StepOutcome(new_state, task.error, task.labels, reading.targets, result, primitives)
+        return StepOutcome(new_state, reported, labels, reading.targets, result, primitives)
 
     def _within_bone_turn(self, result, dt):
         """The step scaled as a whole (its direction kept; inside the limits, since q is) so that no
@@ -418,11 +505,12 @@ class RigSession:
         self.reset_motion()
         return StepOutcome(new_state, np.zeros(0), (), [], None, [])
 
-    def _two_phase(self, reading, primitives, J, R_wc, origin):
+    def _two_phase(self, reading, primitives, J, R_wc, origin, update=True):
         """The rows the law uses and the approach velocity (``servo/approach.py``).
 
         With the root's translations free and a sphere target, the sphere's size row is left
         out while the eye walks toward it (FOCUS); the error reported stays the complete one.
+        ``update`` False (the second eye): the rows of the phase the first eye's approach is in.
         """
         task = reading.task
         if self.translation_columns.size == 0 or self.settings.approach != "TWO_PHASE":
@@ -431,6 +519,9 @@ class RigSession:
         if sphere is None:
             return task.error, task.interaction, None
         p = primitives[sphere]
+        if not update:                  # the second eye: the first eye's phase
+            return _without_size_row(task, reading.rows[sphere]) if self.phase != "COMPLETE" else \
+                (task.error, task.interaction, None)
         try:
             goal = viewing_distance(p.radius, p.desired_size)
             self.approach = approach_step(self.phase, J, R_wc, origin, p.points[0], goal, self.translation_columns,
@@ -440,12 +531,15 @@ class RigSession:
         self.phase = self.approach.phase
         if self.phase == "COMPLETE":
             return task.error, task.interaction, None
-        keep = np.ones(task.error.size, dtype=bool)
-        keep[reading.rows[sphere].stop - 1] = False       # the size row (x, y, size) waits for COMPLETE
-        return task.error[keep], task.interaction[keep], self.approach.velocity
+        error, interaction, _ = _without_size_row(task, reading.rows[sphere])
+        return error, interaction, self.approach.velocity
 
     def measure_with_model(self, state, primitives):
-        """The error seen with ``state`` by the own kinematics, the targets as already read."""
-        R_wc, origin = self.model.camera_pose(state)
-        return tasks_for_camera(primitives, R_wc, origin, self.intrinsics, False, with_interaction=False,
-                                wide=self.wide, update_wide=False).task.error
+        """The error seen with ``state`` by the own kinematics, the targets as already read (every
+        eye's, stacked)."""
+        errors = []
+        for eye, (intrinsics, wide) in enumerate(zip(self.eye_intrinsics, self.wides)):
+            R_wc, origin = self.model.camera_pose(state, eye)
+            errors.append(tasks_for_camera(primitives, R_wc, origin, intrinsics, False, with_interaction=False,
+                                           wide=wide, update_wide=False).task.error)
+        return errors[0] if len(errors) == 1 else np.concatenate(errors)

@@ -329,6 +329,24 @@ def eye_camera_world(armature, eye, eyes=None):
     return Matrix(world.tolist()), f"camera {place}, facing as told by {cue}"
 
 
+def eye_cameras_world(armature, head, eyes):
+    """[(world matrix, how)] of the two eyes' cameras at the current frame: each at its eye bone's head
+    (the eye's centre, which it turns about), looking where the face looks (``face_frame``), the
+    image's up the world's up: parallel, as eyes on a far target."""
+    pose = armature.pose.bones
+    forward, up, cue = face_frame(armature, head)
+    z = -forward
+    x = np.cross(up, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    out = []
+    for eye in eyes:
+        world = np.eye(4)
+        world[:3, 0], world[:3, 1], world[:3, 2], world[:3, 3] = x, y, z, _world_head(armature, pose[eye])
+        out.append((Matrix(world.tolist()), f"camera at the head of '{eye}', facing as told by {cue}"))
+    return out
+
+
 def camera_basis(armature, bone_name, camera_world):
     """The ``matrix_basis`` that puts a camera parented to ``bone_name`` (parent type Bone, identity
     parent inverse: it sits in the bone's tail frame) at ``camera_world`` at the current frame."""

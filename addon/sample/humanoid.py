@@ -216,10 +216,22 @@ def _temp_override(scene, obj):
                                      object=obj, selected_objects=[obj])
 
 
-def build_humanoid(scene=None, name="Humanoid", chain="9DOF", location=(0, 0, 0)):
-    """Build the humanoid armature (chain '5DOF', '9DOF' or '12DOF'); returns the object."""
+#: With two eyes: the eye bones at the eye discs, just in front of the face, 6.6 cm apart
+TWO_EYES = {f"eye.{side}": ((x, -0.105, 1.675), (x, -0.155, 1.675), "head", False)
+            for side, x in (("L", 0.033), ("R", -0.033))}
+
+
+def build_humanoid(scene=None, name="Humanoid", chain="9DOF", location=(0, 0, 0), two_eyes=False):
+    """Build the humanoid armature (chain '5DOF', '9DOF' or '12DOF'); returns the object. ``two_eyes``:
+    ``eye.L`` and ``eye.R`` (``TWO_EYES``, each limited as ``eye``) instead of the one ``eye``."""
     if chain not in CHAINS:
         raise ValueError(f"chain must be one of {CHAINS}, not {chain!r}")
+    bones = dict(BONES)
+    chain_bones = CHAIN_BONES
+    if two_eyes:
+        del bones["eye"]
+        bones.update(TWO_EYES)
+        chain_bones = CHAIN_BONES[:-1] + tuple(TWO_EYES)
     scene = scene or bpy.context.scene
     arm_data = bpy.data.armatures.new(name)
     arm = bpy.data.objects.new(name, arm_data)
@@ -232,25 +244,26 @@ def build_humanoid(scene=None, name="Humanoid", chain="9DOF", location=(0, 0, 0)
     view_layer.objects.active = arm
     with _temp_override(scene, arm):
         bpy.ops.object.mode_set(mode="EDIT")
-        for bone, (head, tail, parent, connected) in BONES.items():
+        for bone, (head, tail, parent, connected) in bones.items():
             eb = arm_data.edit_bones.new(bone)
             eb.head, eb.tail, eb.roll = head, tail, 0.0
-        for bone, (head, tail, parent, connected) in BONES.items():
+        for bone, (head, tail, parent, connected) in bones.items():
             eb = arm_data.edit_bones[bone]
             if parent:
                 eb.parent = arm_data.edit_bones[parent]
                 eb.use_connect = connected
-            if bone == "eye":
+            if bone.startswith("eye"):
                 eb.align_roll(Vector((0, 0, 1)))
-            elif bone not in CHAIN_BONES:                     # limbs: local Z forward
+            elif bone not in chain_bones:                     # limbs: local Z forward
                 eb.align_roll(Vector((0, -1, 0)))
             eb.use_deform = False
         bpy.ops.object.mode_set(mode="OBJECT")
     view_layer.objects.active = previous_active
     view_layer.update()
 
-    free = _free_rotation(chain)
-    for bone in CHAIN_BONES:
+    free = {bone: axes for bone, axes in _free_rotation(chain).items()}
+    free.update({eye: free["eye"] for eye in TWO_EYES})
+    for bone in chain_bones:
         pb = arm.pose.bones[bone]
         pb.rotation_mode = "QUATERNION" if bone == "neck" else "XYZ"
         pb.lock_rotation = tuple(ax not in free[bone] for ax in "xyz")
@@ -264,7 +277,7 @@ def build_humanoid(scene=None, name="Humanoid", chain="9DOF", location=(0, 0, 0)
             c.owner_space = "LOCAL"
             c.euler_order = "XYZ"
             for ax in "xyz":
-                lo, hi = LIMITS_DEG[bone].get(ax, (0.0, 0.0)) if ax in free[bone] else (0.0, 0.0)
+                lo, hi = LIMITS_DEG[bone.split(".")[0]].get(ax, (0.0, 0.0)) if ax in free[bone] else (0.0, 0.0)
                 setattr(c, f"use_limit_{ax}", True)
                 setattr(c, f"min_{ax}", math.radians(lo))
                 setattr(c, f"max_{ax}", math.radians(hi))

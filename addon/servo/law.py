@@ -266,12 +266,16 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
 
 
 def _secondary_boost(z, wanted, joints):
-    """The factor (1 to MAX_SECONDARY_BOOST) that brings the projected z's part on ``joints`` up to z's."""
-    asked = z[joints]
-    done = float(asked @ wanted[joints])
-    if done <= 0.0:
+    """The factor (1 to MAX_SECONDARY_BOOST) that brings the projected z's part on ``joints`` nearest to
+    z's (least squares along the projection): only the part of z that the null space can do counts, so
+    two eyes whose vergence the task holds are not driven past their centre by the part it cannot do
+    (which a factor of |z|^2 / z.p did: a two-frame oscillation of the eyes against the head)."""
+    asked, done = z[joints], wanted[joints]
+    along = float(asked @ done)
+    size = float(done @ done)
+    if along <= 0.0 or size <= 0.0:
         return 1.0
-    return min(max(float(asked @ asked) / done, 1.0), MAX_SECONDARY_BOOST)
+    return min(max(along / size, 1.0), MAX_SECONDARY_BOOST)
 
 
 #: Below this task scale the limits have all but stopped the task along its direction: a step that
