@@ -208,7 +208,7 @@ class EYE_SERVO_OT_pick_object(bpy.types.Operator):
                 self.report({"WARNING"}, "No object under the mouse: click an object, or Esc")
                 return {"RUNNING_MODAL"}
             obj = bpy.data.objects.get(obj.name, obj)
-            if obj == self.armature or obj == self.armature.eye_servo.camera:
+            if obj in (self.armature, self.armature.eye_servo.camera, self.armature.eye_servo.right_camera):
                 self.report({"WARNING"}, "The target cannot be the armature or its eye camera")
                 return {"RUNNING_MODAL"}
             self.target.object = obj

@@ -67,7 +67,7 @@ class EYE_SERVO_OT_setup(bpy.types.Operator):
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
             eye, eyes = found.eye, found.eyes
-            root = root or found.root
+            root = found.root = root or found.root
         elif bones.get(eye) is not None:
             eyes = eye_pair_below(armature, eye)
         if not root:

@@ -23,7 +23,7 @@ class EYE_SERVO_OT_target_add(bpy.types.Operator):
     def execute(self, context):
         armature = active_armature(context)
         settings = armature.eye_servo
-        chosen = [o for o in context.selected_objects if o.type != "ARMATURE" and o != settings.camera]
+        chosen = [o for o in context.selected_objects if o.type != "ARMATURE" and o not in (settings.camera, settings.right_camera)]
         if not chosen:
             self.report({"ERROR"}, "Select the objects to look at (with the armature active), then Add Target")
             return {"CANCELLED"}

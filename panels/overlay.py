@@ -55,13 +55,16 @@ def draw_overlay():
             settings = getattr(armature, "eye_servo", None)
             if settings is None or not settings.show_overlay or settings.camera is None:
                 continue
-            if not looks_through(space, scene, settings.camera):
+            # each eye's view, with two eyes: the one the viewport looks through
+            camera = next((c for c in (settings.camera, settings.right_camera)
+                           if c is not None and looks_through(space, scene, c)), None)
+            if camera is None:
                 continue
-            rectangle = camera_frame_in_region(region, space.region_3d, settings.camera, scene)
+            rectangle = camera_frame_in_region(region, space.region_3d, camera, scene)
             if rectangle is None:
                 continue
             try:
-                geometry = overlay_geometry(settings, settings.camera, scene, rectangle, context.evaluated_depsgraph_get())
+                geometry = overlay_geometry(settings, camera, scene, rectangle, context.evaluated_depsgraph_get())
             except Exception:
                 continue
             shader = gpu.shader.from_builtin("UNIFORM_COLOR")

@@ -25,14 +25,20 @@ class EYE_SERVO_PT_rig(EyeServoPanel, bpy.types.Panel):
     def draw_rig(self, context, armature, settings):
         layout = self.layout
         layout.label(text=armature.name, icon="ARMATURE_DATA")
+        two = settings.right_camera is not None
         row = layout.row(align=True)
-        row.prop(settings, "camera")
+        row.prop(settings, "camera", text="Left Eye" if two else "Eye Camera")
+        if two:
+            layout.prop(settings, "right_camera", text="Right Eye")
         layout.prop_search(settings, "root_bone", armature.data, "bones")
-        layout.prop_search(settings, "eye_bone", armature.data, "bones")
-        op = layout.operator("eye_servo.setup", icon="CAMERA_DATA",
-                             text="Set Up Eye" if settings.camera is None else "Update Chain")
-        op.eye_bone = settings.eye_bone
-        op.root_bone = settings.root_bone
+        layout.prop_search(settings, "eye_bone", armature.data, "bones", text="Head" if two else "Eye Bone")
+        row = layout.row(align=True)
+        for text, icon, both in (("Set Up Eye" if settings.camera is None else "One Eye", "CAMERA_DATA", False),
+                                 ("Two Eyes", "HIDE_OFF", True)):
+            op = row.operator("eye_servo.setup", icon=icon, text=text, depress=settings.camera is not None and two == both)
+            op.eye_bone = settings.eye_bone
+            op.root_bone = settings.root_bone
+            op.two_eyes = both
         if settings.found:
             box = layout.box()
             for number, line in enumerate(wrap("Found: " + settings.found, 40)):

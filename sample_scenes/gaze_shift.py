@@ -28,7 +28,8 @@ its speed and the torsion are the worse eye's.
 ``measure_vergence`` (two eyes): a ball straight ahead at a given distance; each eye's miss and the
 angle between the two lines of sight (vergence) against the angle the eyes' centres make at the ball.
 
-``run_gaze_shift`` is ``make scenarios``' gaze-shift scene.
+``run_gaze_shift`` is ``make scenarios``' gaze-shift scene; ``run_binocular`` its two-eyed part (a ball
+coming from 1.5 m to 0.3 m in front of the humanoid with two eyes, each eye's view rendered).
 """
 
 import math
@@ -293,7 +294,68 @@ def run_gaze_shift(out):
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(os.path.join(out, "gaze_shift.blend")))
     result = dict(curves["HUMAN"][1])
     result["paper_settle_s"] = curves["PAPER"][1]["settle_s"]
+    result.update(run_binocular(out))
     return result
+
+
+#: the two-eyed scene: the ball's distance from between the eyes at its first and its last key
+NEAR_FROM_M, NEAR_TO_M, NEAR_FRAMES = 1.5, 0.3, 72
+#: the frames of the eyes' strips
+BINOCULAR_SHOTS = (1, 18, 36, 54, 72)
+
+
+def run_binocular(out):
+    """The humanoid with two eyes watching a ball come from NEAR_FROM_M to NEAR_TO_M in front of it (a
+    little to its left, below the eyes), baked in the human style, with a box behind: the left and right
+    eyes' views at BINOCULAR_SHOTS, one strip above the other (``binocular_eyes.png``): the ball stays
+    centred in both while the box behind moves apart, the eyes converging. Saved as
+    ``binocular.blend``; the figures: the vergence at the end and the angle the eyes' centres make at
+    the ball then, and the worse eye's largest miss after the first half second."""
+    from addon.sample import humanoid as H
+    from sample_scenes.imaging import render_camera_png, strip_png
+    from sample_scenes.scenarios import stack_png
+    scene_shift = GazeShiftScene("humanoid_eyes", "HUMAN", shift=0.0, distance=NEAR_FROM_M)
+    scene, ball, cameras, armature = scene_shift.scene, scene_shift.ball, scene_shift.cameras, scene_shift.armature
+    H.add_sun_and_sky(scene)
+    visible = H.add_ball(scene, "BallMesh", (0.0, 0.0, 0.0), radius=0.012)
+    visible.parent = ball
+    start = np.array(ball.location)
+    toward = np.mean([np.array(c.matrix_world)[:3, 3] for c in cameras], axis=0)
+    ahead = (start - toward) / np.linalg.norm(start - toward)
+    aside = np.array([0.04, 0.0, -0.03])
+    ball.location = tuple(toward + NEAR_FROM_M * ahead + aside)
+    ball.keyframe_insert("location", frame=1)
+    ball.location = tuple(toward + NEAR_TO_M * ahead + aside * NEAR_TO_M / NEAR_FROM_M)
+    ball.keyframe_insert("location", frame=NEAR_FRAMES)
+    box = H.add_ball(scene, "Behind", tuple(toward + 3.0 * ahead + np.array([0.0, 0.0, 0.2])), radius=0.25,
+                     color=(0.1, 0.3, 0.9, 1.0))
+    box.scale = (1.0, 1.0, 3.0)
+    scene.frame_start, scene.frame_end = 1, NEAR_FRAMES
+    bpy.ops.eye_servo.bake(frame_start=1, frame_end=NEAR_FRAMES)
+    misses = []
+    for frame in range(FPS // 2, NEAR_FRAMES + 1):
+        scene.frame_set(frame)
+        for camera in cameras:
+            view = world_to_camera_view(scene, camera, ball.matrix_world.translation)
+            misses.append(math.hypot(view.x - 0.5, (view.y - 0.5) * scene.render.resolution_y / scene.render.resolution_x))
+    to_ball = [np.array(ball.matrix_world.translation) - np.array(c.matrix_world)[:3, 3] for c in cameras]
+    geometric = math.degrees(math.acos(np.clip(to_ball[0] @ to_ball[1] / np.prod([np.linalg.norm(v) for v in to_ball]),
+                                               -1.0, 1.0)))
+    figures = {"binocular_vergence_end_deg": vergence_now(cameras), "binocular_geometric_end_deg": geometric,
+               "binocular_worst_miss": float(max(misses))}
+    folder = os.path.join(out, "frames")
+    strips = []
+    for side, camera in zip(("left", "right"), cameras):
+        camera.data.clip_start = 0.005
+        shots = []
+        for frame in BINOCULAR_SHOTS:
+            scene.frame_set(frame)
+            shots.append(render_camera_png(scene, camera, os.path.join(folder, f"{side}_eye_{frame:03d}.png")))
+        strips.append(strip_png(shots, os.path.join(out, f"{side}_eye_strip.png")))
+    stack_png(strips, os.path.join(out, "binocular_eyes.png"))
+    scene.frame_set(1)
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(os.path.join(out, "binocular.blend")))
+    return figures
 
 
 def _chain(settings, armature):

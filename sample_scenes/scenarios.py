@@ -505,7 +505,8 @@ def summary(name, figures):
                          "lean_direct_deg", "steps", "unreached", "planted_slip_mm", "ankle_target_error_mm"),
             "passive": ("frames", "pushes", "releases", "gaze_order", "dwell_error_max", "clip_identical"),
             "gaze_shift": ("settle_s", "paper_settle_s", "head_share_1s", "eye_in_head_1s_deg", "eye_leads",
-                           "peak_eye_speed_dps", "torsion_deg")}[name]
+                           "peak_eye_speed_dps", "torsion_deg", "binocular_vergence_end_deg",
+                           "binocular_geometric_end_deg", "binocular_worst_miss")}[name]
     parts = []
     for key in keys:
         value = figures[key]

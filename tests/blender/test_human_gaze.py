@@ -34,3 +34,8 @@ def test_the_gaze_shift_scenario_writes_its_scene_and_its_eye_head_plot(tmp_path
     assert (tmp_path / "gaze_shift.blend").stat().st_size > 0
     assert (tmp_path / "gaze_shift.png").stat().st_size > 0
     assert figures["settle_s"] < 0.3 < 1.0 < figures["paper_settle_s"], figures
+    # the two-eyed part: both eyes keep the approaching ball centred, converging as it comes near
+    assert (tmp_path / "binocular_eyes.png").stat().st_size > 0 and (tmp_path / "binocular.blend").stat().st_size > 0
+    assert figures["binocular_worst_miss"] < 0.01, figures
+    assert figures["binocular_vergence_end_deg"] > 8.0, figures
+    assert abs(figures["binocular_vergence_end_deg"] - figures["binocular_geometric_end_deg"]) < 0.3, figures

@@ -145,3 +145,22 @@ def test_the_rig_panel_shows_what_set_up_eye_found_and_the_bones_stay_editable(e
     assert bpy.ops.eye_servo.setup(eye_bone="spine.006", root_bone="spine.003") == {"FINISHED"}
     assert metarig.eye_servo.root_bone == "spine.003"
     assert metarig.eye_servo.found == ("eye bone 'spine.006', chain from 'spine.003' (as given); the eye camera kept")
+
+
+def test_the_rig_panel_shows_both_eye_cameras_and_the_head_of_a_two_eyed_rig(empty_scene, rigify):
+    scene = empty_scene
+    bpy.ops.object.armature_human_metarig_add()
+    metarig = bpy.context.active_object
+    assert bpy.ops.eye_servo.setup(two_eyes=True) == {"FINISHED"}
+    cls = bpy.types.EYE_SERVO_PT_rig
+    layout = MagicMock()
+    panel = types.SimpleNamespace(layout=layout, armature=cls.armature)
+    cls.draw_rig(panel, context_for(metarig, scene), metarig, metarig.eye_servo)
+    calls = [(name, args, kwargs) for name, args, kwargs in layout.mock_calls]
+    texts = {kwargs.get("text") for name, args, kwargs in calls if name.endswith("prop") or name.endswith("prop_search")}
+    assert {"Left Eye", "Right Eye", "Head"} <= texts, texts
+    buttons = [kwargs for name, args, kwargs in calls if name.endswith("operator")]
+    assert [b["text"] for b in buttons] == ["One Eye", "Two Eyes"]
+    assert [b["depress"] for b in buttons] == [False, True]                 # the rig has two eyes
+    chain_labels = " ".join(draw("EYE_SERVO_PT_chain", context_for(metarig, scene)))
+    assert "eye.L.rot_x" in chain_labels and "eye.R.rot_z" in chain_labels and "face" not in chain_labels

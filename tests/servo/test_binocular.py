@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from addon.servo import ServoSettings, camera_jacobian, point_to_point, servo_step
-from addon.servo.binocular import stack_eyes, vergence
+from addon.servo.binocular import parallel_task, stack_eyes, vergence
 from addon.servo.errors import ServoError
 
 EYES = {"left": np.array((-0.032, 0.1, 0.1)), "right": np.array((0.032, 0.1, 0.1))}   # from the neck
@@ -88,3 +88,39 @@ def test_the_other_eyes_branch_does_not_move_an_eye():
     np.testing.assert_array_equal(H[:, 4:], 0.0)
     with pytest.raises(ServoError):
         stack_eyes([task.error], [task.interaction], [J], [])
+
+
+def _eye_views(q):
+    axes, pivots, cameras = forward(q)
+    return {name: (R, camera_jacobian(axes, pivots, np.zeros(6, dtype=bool), R, o) * ABOVE[name])
+            for name, (R, o) in cameras.items()}
+
+
+def test_the_parallel_task_moves_as_its_rows_say_and_ignores_the_trunk():
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-0.4, 0.4, 6)
+    views = _eye_views(q)
+    error, H = parallel_task(views["left"][0], views["left"][1], views["right"][0], views["right"][1])
+    h = 1e-6
+    for i in range(6):
+        moved = []
+        for sign in (-1, 1):
+            step = q.copy()
+            step[i] += sign * h
+            other = _eye_views(step)
+            moved.append(parallel_task(other["left"][0], other["left"][1], other["right"][0], other["right"][1])[0])
+        np.testing.assert_allclose(H[:, i], (moved[1] - moved[0]) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(H[:, :2], 0.0, atol=1e-12)          # the trunk turns both eyes alike
+    parallel = q.copy()
+    parallel[4:] = q[2:4]                                            # the same yaw and pitch: parallel
+    views = _eye_views(parallel)
+    np.testing.assert_allclose(parallel_task(views["left"][0], views["left"][1], views["right"][0],
+                                             views["right"][1])[0], 0.0, atol=1e-12)
+
+
+def test_the_parallel_task_refuses_eyes_looking_apart():
+    q = np.zeros(6)
+    q[4] = 2.0                                                      # the right eye turned 115 degrees
+    views = _eye_views(q)
+    with pytest.raises(ServoError, match="90 degrees apart"):
+        parallel_task(views["left"][0], views["left"][1], views["right"][0], views["right"][1])
