@@ -315,7 +315,7 @@ def run_binocular(out):
     from sample_scenes.imaging import render_camera_png, strip_png
     from sample_scenes.scenarios import stack_png
     scene_shift = GazeShiftScene("humanoid_eyes", "HUMAN", shift=0.0, distance=NEAR_FROM_M)
-    scene, ball, cameras, armature = scene_shift.scene, scene_shift.ball, scene_shift.cameras, scene_shift.armature
+    scene, ball, cameras = scene_shift.scene, scene_shift.ball, scene_shift.cameras
     H.add_sun_and_sky(scene)
     visible = H.add_ball(scene, "BallMesh", (0.0, 0.0, 0.0), radius=0.012)
     visible.parent = ball
