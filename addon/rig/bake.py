@@ -241,11 +241,11 @@ class Bake:
                 state.write()
                 depsgraph.update()
             outcome = self.session.step(state, depsgraph, self.dt, use_model=self.use_model, motion_q=motion_q,
-                                        select=self.perception, rest_q=rest_q, primitives=placed)
+                                        select=self.perception, rest_q=rest_q, primitives=placed, measure_after=True)
             state = outcome.state
             if self.layer:
                 self.offsets = state.q - base.q
-            error = self._measure_after(state, outcome.primitives)
+            error = outcome.after if outcome.after is not None else self._measure_after(state, outcome.primitives)
         self._check_labels(frame, outcome.labels)
         self.errors.append(self._behavior_error(error))
         self.state = state

@@ -25,6 +25,8 @@ import numpy as np
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
 from ..servo.binocular import parallel_task
+from ..servo.corrector import corrected_velocity, drift, needs_correction
+from ..servo.saturation import velocity_bounds
 from ..servo.features.torsion import torsion
 from ..servo.gaze_shift import GazeShift
 from ..servo.recentre import recentre_velocity
@@ -47,6 +49,7 @@ class StepOutcome(NamedTuple):
     readings: list             # per-target TargetReading (before the step)
     result: object             # the core's StepResult (None for a step of length 0)
     primitives: list           # the targets as read from the scene at this frame
+    after: object = None       # the error with ``state`` (measured when asked: ``measure_after``), else None
 
 
 def frame_time_step(scene):
@@ -397,7 +400,7 @@ class RigSession:
                 tuple(side + label for side, r in zip(self.sides, readings) for label in r.task.labels))
 
     def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None,
-             primitives=None):
+             primitives=None, measure_after=False):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
@@ -409,6 +412,9 @@ class RigSession:
         ``behavior.Perception``); when it returns none the chain goes back toward ``rest_q``.
         ``primitives``: the targets already placed at this frame (``TargetReader.along``), else they
         are placed from the depsgraph's evaluated matrices.
+        ``measure_after``: measure the error with the new state (``StepOutcome.after``; without
+        ``use_model`` the new pose is written and the depsgraph updated) and correct the step's
+        second-order drift by it (``servo/corrector.py``).
         """
         views = self._views(state, depsgraph, use_model)
         J, R_wc, origin = views[0]
@@ -442,6 +448,8 @@ class RigSession:
             errors.append(error)
             rows.append(interaction @ J_eye)
         error, H = (errors[0], rows[0]) if len(errors) == 1 else (np.concatenate(errors), np.vstack(rows))
+        # the task as measured, for the drift's correction: its rows all in the law (no walk, no eye out of view)
+        task_rows = (error, H) if walk is None and not wide and error.size == reported.size else None
         own = q if motion_q is None else motion_q
         velocity = self.motion.update(error, H, own, dt) if self.motion is not None else None
         human = self.human and dt <= HUMAN_LONGEST_FRAME
@@ -476,7 +484,44 @@ class RigSession:
         result = self._within_bone_turn(result, dt)
         new_state = state.copy()
         new_state.q = q + result.velocity * dt
-        return StepOutcome(new_state, reported, labels, reading.targets, result, primitives)
+        after = None
+        if measure_after:
+            measure = self._measurer(depsgraph, use_model, primitives)
+            after = measure(new_state)
+            if task_rows is not None:
+                result, new_state, after = self._corrected(task_rows, result, state, new_state, after, measure, dt, weights)
+        return StepOutcome(new_state, reported, labels, reading.targets, result, primitives, after)
+
+    def _measurer(self, depsgraph, use_model, primitives):
+        """f(state) -> the error seen with ``state``: by the own kinematics, the targets as read; else
+        through Blender (the pose written, the depsgraph updated, the targets read again)."""
+        if use_model:
+            return lambda state: self.measure_with_model(state, primitives)
+
+        def through_blender(state):
+            state.write()
+            depsgraph.update()
+            return self.step(state, depsgraph, 0.0).error
+        return through_blender
+
+    def _corrected(self, task_rows, result, state, new_state, after, measure, dt, weights):
+        """(result, state, error after) of the step, its second-order drift corrected when it is more
+        than ``corrector.DRIFT_SHARE`` of the error (``servo/corrector.py``), if that brings the error
+        after it down."""
+        error, H = task_rows
+        residual = drift(error, H, result.velocity, dt, after)
+        if not needs_correction(error, residual):
+            return result, new_state, after
+        q = state.q
+        lower, upper = velocity_bounds(q, self.limits, dt)
+        velocity = corrected_velocity(H, residual, result.velocity, dt, lower, upper, np.sqrt(weights))
+        corrected_result = self._within_bone_turn(result._replace(velocity=velocity), dt)
+        corrected = state.copy()
+        corrected.q = q + corrected_result.velocity * dt
+        measured = measure(corrected)
+        if float(measured @ measured) >= float(after @ after):
+            return result, new_state, after
+        return corrected_result, corrected, measured
 
     def _within_bone_turn(self, result, dt):
         """The step scaled as a whole (its direction kept; inside the limits, since q is) so that no

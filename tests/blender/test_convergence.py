@@ -250,10 +250,12 @@ def test_no_limit_binds_the_human_gaze_lands_within_its_shift_and_holds(rig, kin
     assert norms[-1] < 1e-4, norms[-1]
 
 
-#: (style, method): the paper's law with each scheme; the human gaze with the schemes that hold its image
-#: (with GRADIENT, the human gaze lands with joints deep in their zones; eq. 8 then pushes them out in the
-#: null space and the image drifts, 5.5e-4 -> 2e-3 over 15 frames on Rigify's polygon: not yet solved)
-STYLES = [("PAPER", "NONE"), ("PAPER", "GRADIENT"), ("PAPER", "REDUNDANCY"), ("HUMAN", "NONE"), ("HUMAN", "REDUNDANCY")]
+#: (style, method): the paper's law and the human gaze, each with every scheme
+#: (with GRADIENT, the human gaze lands with joints deep in their zones; eq. 8's push out of them in the
+#: null space drifted the image by its second order, 7e-4 -> 1.9e-3 over ten frames on Rigify's four
+#: points, until the bake corrected each step by its measured drift: ``servo/corrector.py``)
+STYLES = [("PAPER", "NONE"), ("PAPER", "GRADIENT"), ("PAPER", "REDUNDANCY"),
+          ("HUMAN", "NONE"), ("HUMAN", "GRADIENT"), ("HUMAN", "REDUNDANCY")]
 
 
 @pytest.mark.parametrize("style, method", STYLES)

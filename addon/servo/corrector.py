@@ -1,0 +1,42 @@
+"""A Gauss-Newton correction of a step's image drift (issue 10): eq. 2's step q' is linear in q, so
+the image after it is e + H q' dt only to first order. A large motion in the null space of the task
+(a limit scheme's push, eq. 8 or 9-12, or the eyes recentring) moves the image by its second order:
+measured, 2.6e-4 a frame on Rigify's four points with GRADIENT, after a human gaze shift had left
+joints deep in their zones, while the law took 1.5e-4 off an error of 7e-4 (the error rose for ten
+frames). Given the error measured after the step, the difference from the linear prediction is
+removed by the least-norm joint velocity that undoes it, weighted as the law weights (D = sqrt(w)),
+within the step's velocity box:
+
+    r = e_after - (e + H q' dt),     q'_c = q' - D (H D)^+ r / dt    (clipped to the box)
+
+numpy only, arrays in and out.
+"""
+
+import numpy as np
+
+#: the drift, relative to the error before the step, above which the step is corrected (the tests'
+#: convergence rule allows a rise of 5 %)
+DRIFT_SHARE = 0.05
+#: singular values of H D below this share of the largest are not inverted (the weak directions)
+RCOND = 1e-3
+
+
+def drift(error, H, velocity, dt, after):
+    """r: the error measured after the step less its linear prediction."""
+    return np.asarray(after, dtype=float) - (np.asarray(error, dtype=float) + np.asarray(H, dtype=float) @ velocity * dt)
+
+
+def needs_correction(error, residual):
+    """Whether the drift ``residual`` is more than DRIFT_SHARE of the error before the step."""
+    size = float(np.sqrt(np.dot(error, error)))
+    return float(np.sqrt(np.dot(residual, residual))) > DRIFT_SHARE * size
+
+
+def corrected_velocity(H, residual, velocity, dt, lower, upper, scale=None):
+    """q'_c (n,): ``velocity`` less the weighted least-norm velocity whose image motion over ``dt`` is
+    the drift ``residual``, clipped to the velocity box [lower, upper]; ``scale``: D = sqrt(weights)
+    (None: all 1)."""
+    H = np.asarray(H, dtype=float)
+    d = np.ones(H.shape[1]) if scale is None else np.asarray(scale, dtype=float)
+    y = np.linalg.lstsq(H * d, np.asarray(residual, dtype=float) / dt, rcond=RCOND)[0]
+    return np.clip(np.asarray(velocity, dtype=float) - d * y, lower, upper)

@@ -1,0 +1,35 @@
+"""The drift correction (``servo/corrector.py``): a step's error after it, measured, against its linear
+prediction; the weighted least-norm velocity that removes the difference, inside the velocity box."""
+
+import numpy as np
+
+from addon.servo.corrector import DRIFT_SHARE, corrected_velocity, drift, needs_correction
+
+
+def test_the_drift_is_what_the_linear_prediction_missed():
+    H = np.array([[1.0, 0.0, 2.0], [0.0, 1.0, 0.0]])
+    error, velocity, dt = np.array([0.1, -0.2]), np.array([0.5, 1.0, -0.25]), 0.1
+    after = error + H @ velocity * dt + np.array([0.003, -0.001])
+    np.testing.assert_allclose(drift(error, H, velocity, dt, after), [0.003, -0.001], atol=1e-15)
+    assert needs_correction(error, np.array([0.003, 0.0])) is False          # 1.3 % of the error
+    assert needs_correction(error, np.array([DRIFT_SHARE * 0.23, 0.0])) is True
+
+
+def test_the_correction_undoes_the_drift_by_the_least_weighted_motion():
+    rng = np.random.default_rng(2)
+    H = rng.normal(size=(2, 5))
+    velocity, dt, residual = rng.normal(size=5), 1 / 24, np.array([2e-3, -1e-3])
+    weights = np.array([0.1, 0.1, 1.0, 3.0, 3.0])
+    scale = np.sqrt(weights)
+    lower, upper = np.full(5, -1e9), np.full(5, 1e9)
+    corrected = corrected_velocity(H, residual, velocity, dt, lower, upper, scale)
+    change = corrected - velocity
+    np.testing.assert_allclose(H @ change * dt, -residual, atol=1e-12)       # the drift undone, to first order
+    # the least weighted norm: no motion of the same image effect is smaller in sum(change^2 / w)
+    kernel = np.linalg.svd(H * scale)[2][2:].T
+    for k in range(kernel.shape[1]):
+        other = change + scale * kernel[:, k] * 0.01
+        assert np.sum(other ** 2 / weights) > np.sum(change ** 2 / weights)
+    # within the box
+    tight = corrected_velocity(H, residual * 100, velocity, dt, velocity - 0.01, velocity + 0.01, scale)
+    assert np.all(np.abs(tight - velocity) <= 0.01 + 1e-15)
