@@ -154,9 +154,10 @@ SHARED_WEIGHT = 0.7
 def shared_weights(chain):
     """The chain's weights, those of the joints both eyes hang from times SHARED_WEIGHT: each eye's task
     pulls on the shared trunk, so in the weighted least-norm step the trunk counts more against each
-    eye's own joints than in a one-eyed chain, and the eyes lead less. Measured on Rigify's two eyes
-    (bench/motion.py, a 40 degree shift): untouched, the eyes lead at 274 deg/s (the one-eyed: 329);
-    halved, they take 31 degrees, enter their limits' zone and the gaze then settles in 0.54 s."""
+    eye's own joints than in a one-eyed chain, and the eyes lead less. Measured (bench/motion.py, a 40
+    degree shift): untouched, Rigify's two eyes lead at 320 deg/s (its one eye: 381); halved, the
+    humanoid's eyes reach their 40 degree limit and its gaze settles in 0.25 s; times 0.7: 360 and
+    465 deg/s, the eyes at 28 degrees at most."""
     if not chain.binocular:
         return chain.weights
     shared = chain.moves_eye(0) & chain.moves_eye(1)
