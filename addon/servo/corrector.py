@@ -15,8 +15,9 @@ numpy only, arrays in and out.
 import numpy as np
 
 #: the drift, relative to the error before the step, above which the step is corrected (the tests'
-#: convergence rule allows a rise of 5 %)
-DRIFT_SHARE = 0.05
+#: convergence rule allows a rise of 5 %), plus DRIFT_FLOOR: the bake's own kinematics compute in
+#: single precision, as Blender does (a drift below this is their rounding, not the step's curvature)
+DRIFT_SHARE, DRIFT_FLOOR = 0.05, 1e-5
 #: singular values of H D below this share of the largest are not inverted (the weak directions)
 RCOND = 1e-3
 
@@ -27,9 +28,9 @@ def drift(error, H, velocity, dt, after):
 
 
 def needs_correction(error, residual):
-    """Whether the drift ``residual`` is more than DRIFT_SHARE of the error before the step."""
+    """Whether the drift ``residual`` is more than DRIFT_SHARE of the error before the step plus DRIFT_FLOOR."""
     size = float(np.sqrt(np.dot(error, error)))
-    return float(np.sqrt(np.dot(residual, residual))) > DRIFT_SHARE * size
+    return float(np.sqrt(np.dot(residual, residual))) > DRIFT_SHARE * size + DRIFT_FLOOR
 
 
 def corrected_velocity(H, residual, velocity, dt, lower, upper, scale=None):

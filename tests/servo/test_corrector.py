@@ -3,7 +3,7 @@ prediction; the weighted least-norm velocity that removes the difference, inside
 
 import numpy as np
 
-from addon.servo.corrector import DRIFT_SHARE, corrected_velocity, drift, needs_correction
+from addon.servo.corrector import DRIFT_FLOOR, DRIFT_SHARE, corrected_velocity, drift, needs_correction
 
 
 def test_the_drift_is_what_the_linear_prediction_missed():
@@ -12,7 +12,8 @@ def test_the_drift_is_what_the_linear_prediction_missed():
     after = error + H @ velocity * dt + np.array([0.003, -0.001])
     np.testing.assert_allclose(drift(error, H, velocity, dt, after), [0.003, -0.001], atol=1e-15)
     assert needs_correction(error, np.array([0.003, 0.0])) is False          # 1.3 % of the error
-    assert needs_correction(error, np.array([DRIFT_SHARE * 0.23, 0.0])) is True
+    assert needs_correction(error, np.array([DRIFT_SHARE * 0.23 + DRIFT_FLOOR, 0.0])) is True
+    assert needs_correction(np.zeros(2), np.array([0.5 * DRIFT_FLOOR, 0.0])) is False     # single-precision rounding
 
 
 def test_the_correction_undoes_the_drift_by_the_least_weighted_motion():
