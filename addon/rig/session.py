@@ -25,7 +25,7 @@ import numpy as np
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
 from ..servo.binocular import parallel_task
-from ..servo.corrector import corrected_velocity, drift, needs_correction
+from ..servo.corrector import corrected_velocity, large_drift
 from ..servo.saturation import velocity_bounds
 from ..servo.features.torsion import torsion
 from ..servo.gaze_shift import GazeShift
@@ -510,8 +510,8 @@ class RigSession:
         than ``corrector.DRIFT_SHARE`` of the error (``servo/corrector.py``), if that brings the error
         after it down."""
         error, H = task_rows
-        residual = drift(error, H, result.velocity, dt, after)
-        if not needs_correction(error, residual):
+        residual = large_drift(error, H, result.velocity, dt, after)
+        if residual is None:
             return result, new_state, after
         q = state.q
         lower, upper = velocity_bounds(q, self.limits, dt)

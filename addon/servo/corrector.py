@@ -12,6 +12,8 @@ within the step's velocity box:
 numpy only, arrays in and out.
 """
 
+import math
+
 import numpy as np
 
 #: the drift, relative to the error before the step, above which the step is corrected (the tests'
@@ -24,7 +26,15 @@ RCOND = 1e-3
 
 def drift(error, H, velocity, dt, after):
     """r: the error measured after the step less its linear prediction."""
-    return np.asarray(after, dtype=float) - (np.asarray(error, dtype=float) + np.asarray(H, dtype=float) @ velocity * dt)
+    return after - error - (H @ velocity) * dt
+
+
+def large_drift(error, H, velocity, dt, after):
+    """r when it is more than DRIFT_SHARE of the error before the step plus DRIFT_FLOOR, else None
+    (arrays of floats; the few numpy calls a bake makes every frame)."""
+    r = after - error - (H @ velocity) * dt
+    bound = DRIFT_SHARE * math.sqrt(float(error @ error)) + DRIFT_FLOOR
+    return r if float(r @ r) > bound * bound else None
 
 
 def needs_correction(error, residual):

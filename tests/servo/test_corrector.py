@@ -34,3 +34,13 @@ def test_the_correction_undoes_the_drift_by_the_least_weighted_motion():
     # within the box
     tight = corrected_velocity(H, residual * 100, velocity, dt, velocity - 0.01, velocity + 0.01, scale)
     assert np.all(np.abs(tight - velocity) <= 0.01 + 1e-15)
+
+
+def test_a_large_drift_is_the_one_that_needs_correcting():
+    from addon.servo.corrector import large_drift
+    H = np.eye(2)
+    error, velocity, dt = np.array([0.1, 0.0]), np.array([-1.0, 0.0]), 0.05
+    small = error + H @ velocity * dt + np.array([0.001, 0.0])
+    large = error + H @ velocity * dt + np.array([0.01, 0.0])
+    assert large_drift(error, H, velocity, dt, small) is None
+    np.testing.assert_allclose(large_drift(error, H, velocity, dt, large), [0.01, 0.0], atol=1e-15)
