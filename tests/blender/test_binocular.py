@@ -167,3 +167,33 @@ def test_two_eyes_are_refused_plainly_when_they_cannot_be(empty_scene, rigify):
     settings.right_camera.parent_bone = "spine.004"                         # not below the head
     with pytest.raises(Exception, match="not below the head"):
         build_chain(armature, settings)
+
+
+def test_live_playback_servoes_both_eyes(empty_scene, rigify):
+    armature = _rigify_two_eyes()
+    settings = armature.eye_servo
+    camera = settings.camera
+    ball = bpy.data.objects.new("Ball", None)
+    bpy.context.scene.collection.objects.link(ball)
+    ball.location = camera.matrix_world.translation + Matrix.Rotation(math.radians(-20), 3, "Z") @ (-camera.matrix_world.col[2].xyz) * 0.6
+    ball.select_set(True)
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.eye_servo.target_add(kind="POINT")
+    settings.live = True
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    norms = []
+    for frame in range(2, 40):
+        scene.frame_set(frame)
+        norms.append(settings.error_norm)
+    assert settings.status == "", settings.status
+    assert norms[0] > 0.05 and norms[-1] < 1e-3, norms
+    views = [bpy_extras_view(scene, c, ball) for c in (settings.camera, settings.right_camera)]
+    for view in views:
+        assert abs(view[0] - 0.5) < 0.01 and abs(view[1] - 0.5) < 0.01, views     # each eye has the ball centred
+
+
+def bpy_extras_view(scene, camera, obj):
+    from bpy_extras.object_utils import world_to_camera_view
+    view = world_to_camera_view(scene, camera, obj.matrix_world.translation)
+    return view.x, view.y
