@@ -22,6 +22,15 @@ TARGET_KINDS = [
     ("SPHERE", "Sphere", "See the object's bounding sphere centred at the desired position with the desired apparent size"),
     ("SPHERE_CENTRE", "Sphere Centre", "See the object's bounding sphere centred at the desired position, any size"),
     ("POLYGON", "Polygon", "See the mesh's corners (e.g. a painting's four) at the desired corners"),
+    ("LINE", "Line", "See a line (the mesh's first edge, or a curve's first two points) on the desired image line"),
+    ("CIRCLE", "Circle", "See a circle or disc (a mesh: a clock face, a plate) as the desired ellipse"),
+    ("CYLINDER", "Cylinder", "See a cylinder's two outlines (a pole, a trunk: a mesh, or the object's Z axis with a "
+     "radius) on the two desired image lines"),
+]
+#: how a target is seen against its desired image feature
+TARGET_RELATIONS = [
+    ("AT", "At", "The target's feature at the desired one (a point at a point, a line on a line, a circle as an ellipse)"),
+    ("ON_LINE", "On a Line", "Point or sphere centre: anywhere on the desired image line (keep a ball on the horizon)"),
 ]
 
 LIMIT_METHODS = [
@@ -47,6 +56,18 @@ class EyeServoTarget(bpy.types.PropertyGroup):
     desired_corners: FloatVectorProperty(name="Desired Corners", size=8,
                                          default=(0.35, 0.35, 0.65, 0.35, 0.65, 0.65, 0.35, 0.65),
                                          description="Polygon: desired positions (view fractions) of the first four corners, in the mesh's vertex order")
+    relation: EnumProperty(name="Relation", items=TARGET_RELATIONS, default="AT",
+                           description="How the target is seen against its desired image feature")
+    desired_line: FloatVectorProperty(name="Desired Line", size=4, default=(0.2, 0.5, 0.8, 0.5), soft_min=0.0,
+                                      soft_max=1.0, description="Line, or a point On a Line: the desired image line "
+                                      "through two points (x1, y1, x2, y2), view fractions")
+    desired_lines: FloatVectorProperty(name="Desired Outlines", size=8, default=(0.45, 0.2, 0.45, 0.8, 0.55, 0.2, 0.55, 0.8),
+                                       soft_min=0.0, soft_max=1.0, description="Cylinder: the desired image lines of "
+                                       "its two outlines, two points each (view fractions)")
+    desired_ellipse: FloatVectorProperty(name="Desired Ellipse", size=3, default=(0.1, 0.05, 0.0),
+                                         description="Circle: the desired ellipse's semi-axes (fractions of the image "
+                                         "width) and the angle of its long axis from the image's x axis (radians, "
+                                         "counter-clockwise); its centre is Desired")
     weight: FloatProperty(name="Weight", default=1.0, min=0.0, soft_max=10.0,
                           description="How much this target counts against the others")
     enabled: BoolProperty(name="Enabled", default=True, description="Servo on this target")

@@ -32,6 +32,17 @@ class EYE_SERVO_OT_target_add(bpy.types.Operator):
             if bad:
                 self.report({"ERROR"}, f"A polygon target needs a mesh with 4 corners: {', '.join(bad)} is not one")
                 return {"CANCELLED"}
+        if self.kind == "LINE":
+            bad = [o.name for o in chosen if not ((o.type == "MESH" and len(o.data.edges)) or
+                                                  (o.type == "CURVE" and len(o.data.splines)))]
+            if bad:
+                self.report({"ERROR"}, f"A line target needs a mesh with an edge or a curve: {', '.join(bad)} is neither")
+                return {"CANCELLED"}
+        if self.kind == "CIRCLE":
+            bad = [o.name for o in chosen if o.type != "MESH" or len(o.data.vertices) < 3]
+            if bad:
+                self.report({"ERROR"}, f"A circle target needs a mesh (a circle or a disc): {', '.join(bad)} is not one")
+                return {"CANCELLED"}
         for obj in chosen:
             target = settings.targets.add()
             target.kind = self.kind

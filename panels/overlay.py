@@ -1,5 +1,7 @@
 """Overlay in the eye-camera view: desired features (red, as the paper's Figure 5), current ones
-(green), a line from each current to its desired position, and a sphere's desired circle.
+(green), a line from each current to its desired position, a sphere's desired circle; lines and
+a cylinder's outlines as segments, a circle's ellipse as its outline, a point kept on a line as
+the line and the point.
 
 A ``gpu`` POST_PIXEL draw handler of the 3D viewport; it draws only when the viewport looks
 through a rig's eye camera and the rig's overlay is on, and never raises.
@@ -24,12 +26,13 @@ _spheres = SphereCache()
 
 
 def overlay_geometry(settings, camera, scene, rectangle, depsgraph):
-    """Per target: (desired px (k, 2), current px (k, 2), desired circle radius px) for drawing."""
+    """Per target: (desired px (k, 2), current px (k, 2), desired circle radius px, shape) for drawing
+    (``TargetReading.shape``)."""
     rotation, origin = camera_frame(np.array(camera.matrix_world))
     reading = read_tasks(settings, rotation, origin, intrinsics_of(camera, scene), depsgraph, _spheres)
     width = rectangle[2] - rectangle[0]
-    return [(region_from_fraction(t.desired, rectangle), region_from_fraction(t.current, rectangle), t.desired_radius * width)
-            for t in reading.targets]
+    return [(region_from_fraction(t.desired, rectangle), region_from_fraction(t.current, rectangle),
+             t.desired_radius * width, t.shape) for t in reading.targets]
 
 
 def _draw(shader, kind, points, color, size):
@@ -69,7 +72,19 @@ def draw_overlay():
                 continue
             shader = gpu.shader.from_builtin("UNIFORM_COLOR")
             gpu.state.blend_set("ALPHA")
-            for desired, current, radius in geometry:
+            for desired, current, radius, shape in geometry:
+                if shape == "LINES":                         # segments: pairs of points
+                    _draw(shader, "LINES", desired, DESIRED, 2.0)
+                    _draw(shader, "LINES", current, CURRENT, 2.0)
+                    continue
+                if shape == "LOOP":                          # outlines
+                    _draw(shader, "LINE_LOOP", desired, DESIRED, 2.0)
+                    _draw(shader, "LINE_LOOP", current, CURRENT, 2.0)
+                    continue
+                if shape == "POINT_ON_LINE":                 # the desired line, the point on its way to it
+                    _draw(shader, "LINES", desired, DESIRED, 2.0)
+                    _draw(shader, "POINTS", current, CURRENT, 8.0)
+                    continue
                 links = [p for pair in zip(current, desired) for p in pair]
                 _draw(shader, "LINES", links, LINK, 1.5)
                 if radius > 0.0:

@@ -41,17 +41,32 @@ class EYE_SERVO_PT_targets(EyeServoPanel, bpy.types.Panel):
         row = col.row(align=True)
         row.prop(target, "object")
         row.operator("eye_servo.pick_object", icon="EYEDROPPER", text="")
+        on_line = target.kind in ("POINT", "SPHERE_CENTRE") and target.relation == "ON_LINE"
+        if target.kind in ("POINT", "SPHERE_CENTRE"):
+            col.prop(target, "relation")
         if target.kind == "POLYGON":
             grid = col.grid_flow(columns=2, align=True)
             grid.prop(target, "desired_corners", text="")
+        elif target.kind == "LINE" or on_line:
+            grid = col.grid_flow(columns=2, align=True)
+            grid.prop(target, "desired_line", text="")
+        elif target.kind == "CYLINDER":
+            col.label(text="Desired Outlines (two points each):")
+            grid = col.grid_flow(columns=2, align=True)
+            grid.prop(target, "desired_lines", text="")
         else:
             col.prop(target, "desired")
+        if target.kind == "CIRCLE":
+            col.prop(target, "desired_ellipse")
         if target.kind == "SPHERE":
             col.prop(target, "desired_radius")
-        if target.kind in ("SPHERE", "SPHERE_CENTRE"):
+        if target.kind in ("SPHERE", "SPHERE_CENTRE", "CYLINDER"):
             col.prop(target, "radius")
         col.prop(target, "weight")
-        col.operator("eye_servo.pick_desired", icon="RESTRICT_SELECT_OFF", text="Pick in Eye View")
+        if target.kind in ("POINT", "SPHERE", "SPHERE_CENTRE", "POLYGON") and not on_line:
+            col.operator("eye_servo.pick_desired", icon="RESTRICT_SELECT_OFF", text="Pick in Eye View")
+        else:                                   # (picking lines and ellipses: not yet)
+            col.label(text="Type the desired line or ellipse: picking it is for points", icon="INFO")
 
 
 CLASSES = (EYE_SERVO_UL_targets, EYE_SERVO_PT_targets)

@@ -1,9 +1,12 @@
 """Reads the rig's targets from the scene into the core's visual tasks (section 4.1).
 
 Each enabled target follows a scene object: its origin (point), its bounding sphere
-(sphere; or a given radius around its origin) or its mesh corners (polygon). Desired
-positions are camera-view fractions (as ``world_to_camera_view``) converted to
-normalized coordinates with the eye camera's intrinsics.
+(sphere; or a given radius around its origin), its mesh corners (polygon), a line (a mesh's first
+edge, a curve's first two points), a circle or a cylinder fitted to its mesh (``servo/fit.py``; a
+cylinder may also be the object's Z axis with a radius). Desired positions are camera-view
+fractions (as ``world_to_camera_view``) converted to normalized coordinates with the eye camera's
+intrinsics; desired lines and ellipses become (rho, theta) and moments (``servo/image_shapes.py``).
+A point, or a sphere's centre, may be seen anywhere on a desired line (point-to-line, section 4.1).
 """
 
 import math
@@ -11,7 +14,11 @@ from typing import List, NamedTuple
 
 import numpy as np
 
-from ..servo import Intrinsics, ServoError, point_to_point, polygon_to_polygon, sphere_to_circle, sphere_to_point, stack_tasks
+from ..servo import (Intrinsics, ServoError, circle_to_ellipse, cylinder_to_lines, line_to_line, point_to_line,
+                     point_to_point, polygon_to_polygon, project, sphere_to_circle, sphere_to_point, stack_tasks)
+from ..servo.features.cylinder import cylinder_limbs
+from ..servo.fit import fit_circle, fit_cylinder
+from ..servo.image_shapes import ellipse_moments, ellipse_points, foot_of_centre, line_through
 from ..servo.features.equidistant import (conditioned, equidistant_feature, equidistant_of_image_point,
                                           equidistant_value)
 from ..servo.tasks import Task
@@ -40,6 +47,8 @@ class TargetReading(NamedTuple):
     current: np.ndarray        # (k, 2) current feature points, camera-view fractions
     desired: np.ndarray        # (k, 2) desired points, camera-view fractions
     desired_radius: float      # sphere: fraction of the image width (0 for others)
+    shape: str = "POINTS"      # how to draw them: POINTS; LINES (pairs of points); POINT_ON_LINE (desired: a
+                               # line's two points); LOOP (closed outlines: current, then desired)
 
 
 class TaskReading(NamedTuple):
@@ -85,6 +94,9 @@ class TargetPrimitive(NamedTuple):
     desired_size: float        # sphere: apparent radius, normalized units
     desired_radius: float      # sphere: fraction of the image width (for drawing)
     weight: float
+    relation: str = "AT"       # AT, or ON_LINE (a point or a sphere centre on ``feature``'s line)
+    feature: np.ndarray = None  # the desired line (rho, theta), two lines (4,) or ellipse moments (5,)
+    draw: np.ndarray = None    # (k, 2) view fractions of the desired line's points or the ellipse's outline
 
 
 class TargetReader:
@@ -106,6 +118,11 @@ class TargetReader:
                 raise RigError(f"target {index + 1} has no object (it was deleted or never set)")
             label = f"target {index + 1} ('{obj.name}')"
             radius, size, fraction, local = 0.0, 0.0, 0.0, None
+            relation, feature, draw = getattr(target, "relation", "AT"), None, None
+            if relation == "ON_LINE" and target.kind not in ("POINT", "SPHERE_CENTRE"):
+                relation = "AT"                  # a line, circle or cylinder has a relation of its own
+            if relation == "ON_LINE" or target.kind == "LINE":
+                feature, draw = _desired_line(intrinsics, target.desired_line, label)
             if target.kind == "POINT":
                 desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
             elif target.kind in ("SPHERE", "SPHERE_CENTRE"):
@@ -123,10 +140,32 @@ class TargetReader:
             elif target.kind == "POLYGON":
                 local = _mesh_corners(obj, label)
                 desired = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
+            elif target.kind == "LINE":
+                local = _line_points(obj, label)
+                desired = np.array([foot_of_centre(feature)])
+            elif target.kind == "CIRCLE":
+                local = _circle_points(obj, label)
+                desired = intrinsics.normalized_from_view_fraction(np.array(target.desired))[None, :]
+                semi_major, semi_minor, angle = target.desired_ellipse
+                if not (semi_major > 0.0 and semi_minor > 0.0):
+                    raise RigError(f"{label}: the desired ellipse needs two positive semi-axes (fractions of the image width)")
+                feature = ellipse_moments(desired[0], intrinsics.normalized_length_from_width_fraction(max(semi_major, semi_minor)),
+                                          intrinsics.normalized_length_from_width_fraction(min(semi_major, semi_minor)),
+                                          angle if semi_major >= semi_minor else angle + math.pi / 2)
+                draw = intrinsics.view_fraction_from_normalized(ellipse_points(feature))
+            elif target.kind == "CYLINDER":
+                local, radius = _cylinder_points(obj, target.radius, label)
+                pairs = np.array(target.desired_lines).reshape(2, 4)
+                lines = [_desired_line(intrinsics, pair, label) for pair in pairs]
+                feature = np.concatenate([line for line, _ in lines])
+                draw = np.vstack([points for _, points in lines])
+                desired = np.array([foot_of_centre(line) for line, _ in lines])
             else:
                 raise RigError(f"{label} has an unknown kind '{target.kind}'")
+            if relation == "ON_LINE":
+                desired = np.array([foot_of_centre(feature)])      # (out of view: turned toward the line's middle)
             template = TargetPrimitive(index, obj.name, label, target.kind, None, radius, desired, size,
-                                       fraction, target.weight)
+                                       fraction, target.weight, relation, feature, draw)
             self.entries.append((obj, local, template))
         if not self.entries:
             raise RigError("no enabled target: add one (select an object, then Add Target)")
@@ -158,7 +197,9 @@ class TargetReader:
             points = origin[:, None, :] if local is None else local @ rotation.transpose(0, 2, 1) + origin[:, None, :]
             check_position(points, template.label)
             radii = np.full(len(worlds), template.radius)
-            if local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
+            if template.kind in ("CIRCLE", "CYLINDER") and template.radius == 0.0:     # from the third point
+                radii = np.linalg.norm(points[:, 2] - points[:, 0], axis=1)
+            elif local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
                 radii = template.radius * np.linalg.norm(rotation, axis=1).max(axis=1)
             columns.append([template._replace(points=p, radius=float(r)) for p, r in zip(points, radii)])
         return [list(frame) for frame in zip(*columns)]
@@ -231,6 +272,14 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
         try:
             if wide is not None and p.index in wide:
                 task = _out_of_view(p, seen, with_interaction)
+            elif p.relation == "ON_LINE":
+                task = point_to_line(seen[0], p.feature)
+            elif p.kind == "LINE":
+                task = line_to_line(seen[0], seen[1] - seen[0], p.feature)
+            elif p.kind == "CIRCLE":
+                task = circle_to_ellipse(seen[0], seen[1] - seen[0], p.radius, p.feature)
+            elif p.kind == "CYLINDER":
+                task = cylinder_to_lines(seen[0], seen[1] - seen[0], p.radius, p.feature)
             elif p.kind == "POINT":
                 task = point_to_point(seen[0], p.desired[0], with_interaction)
             elif p.kind == "SPHERE":
@@ -243,10 +292,7 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
             raise RigError(f"{p.label}: {exc}") from None
         size = task.error.size
         if with_readings:
-            current = task.error[:2 * len(p.desired)].reshape(-1, 2) + p.desired
-            readings.append(TargetReading(p.index, p.name, slice(row, row + size),
-                                          intrinsics.view_fraction_from_normalized(current),
-                                          intrinsics.view_fraction_from_normalized(p.desired), p.desired_radius))
+            readings.append(_reading(p, seen, task, slice(row, row + size), intrinsics, wide is not None and p.index in wide))
         tasks.append(task)
         rows.append(slice(row, row + size))
         row += size
@@ -255,9 +301,101 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
     return TaskReading(stack_tasks(tasks, [p.weight for p in primitives]), readings, rows)
 
 
+def _reading(p, seen, task, rows, intrinsics, out_of_view):
+    """The ``TargetReading`` of primitive ``p`` seen at ``seen`` (camera frame), for drawing."""
+    view = intrinsics.view_fraction_from_normalized
+    if p.relation == "ON_LINE" and not out_of_view:
+        return TargetReading(p.index, p.name, rows, view(project(seen[:1])), p.draw, 0.0, "POINT_ON_LINE")
+    if p.kind in ("LINE", "CYLINDER") and not out_of_view:
+        if p.kind == "LINE":
+            ends = seen[:2]
+        else:                                     # each outline between the axis ends' heights
+            axis = seen[1] - seen[0]
+            unit = axis / np.linalg.norm(axis)
+            ends = np.array([q + ((end - q) @ unit) * unit for q, _ in cylinder_limbs(seen[0], axis, p.radius)
+                             for end in seen[:2]])
+        return TargetReading(p.index, p.name, rows, view(project(ends)), p.draw, 0.0, "LINES")
+    if p.kind == "CIRCLE" and not out_of_view:
+        angles = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
+        normal = (seen[1] - seen[0]) / np.linalg.norm(seen[1] - seen[0])
+        u = (seen[2] - seen[0]) / np.linalg.norm(seen[2] - seen[0])
+        v = np.cross(normal, u)
+        rim = seen[0] + p.radius * (np.outer(np.cos(angles), u) + np.outer(np.sin(angles), v))
+        return TargetReading(p.index, p.name, rows, view(project(rim)), p.draw, 0.0, "LOOP")
+    count = len(p.desired) if p.kind in ("POINT", "SPHERE", "SPHERE_CENTRE", "POLYGON") else 1
+    current = task.error[:2 * count].reshape(-1, 2) + p.desired[:count]
+    return TargetReading(p.index, p.name, rows, view(current), view(p.desired[:count]), p.desired_radius)
+
+
 def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, spheres):
     """The stacked task of the rig's enabled targets, for a camera at (R_wc, origin)."""
     return tasks_for_camera(read_targets(settings, intrinsics, depsgraph, spheres), camera_rotation, camera_origin, intrinsics)
+
+
+def _desired_line(intrinsics, points, label):
+    """((rho, theta), its two points as view fractions) of a desired line given by two view-fraction points."""
+    ends = np.array(points, dtype=float).reshape(2, 2)
+    try:
+        return line_through(*intrinsics.normalized_from_view_fraction(ends)), ends
+    except ServoError as exc:
+        raise RigError(f"{label}: {exc}") from None
+
+
+def _vertices(obj):
+    co = np.empty(len(obj.data.vertices) * 3)
+    obj.data.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)
+
+
+def _line_points(obj, label):
+    """Two points (object coordinates) of a line target: a mesh's first edge, or a curve's first two points."""
+    if obj.type == "MESH" and len(obj.data.edges):
+        a, b = obj.data.edges[0].vertices
+        co = _vertices(obj)
+        points = np.array([co[a], co[b]])
+    elif obj.type == "CURVE" and len(obj.data.splines):
+        spline = obj.data.splines[0]
+        if spline.type == "BEZIER" and len(spline.bezier_points) >= 2:
+            points = np.array([tuple(spline.bezier_points[i].co) for i in (0, 1)])
+        elif len(spline.points) >= 2:
+            points = np.array([tuple(spline.points[i].co)[:3] for i in (0, 1)])
+        else:
+            points = None
+    else:
+        points = None
+    if points is None:
+        raise RigError(f"{label} must be a mesh with an edge or a curve with two points to be a line target")
+    if np.linalg.norm(points[1] - points[0]) < 1e-9:
+        raise RigError(f"{label}: the line's two points are the same point")
+    return points
+
+
+def _circle_points(obj, label):
+    """(centre, centre + normal, a point on the circle) in object coordinates, fitted to the mesh."""
+    if obj.type != "MESH" or len(obj.data.vertices) < 3:
+        raise RigError(f"{label} must be a mesh (a circle or a disc) to be a circle target")
+    try:
+        centre, normal, radius = fit_circle(_vertices(obj))
+    except ServoError as exc:
+        raise RigError(f"{label}: {exc}") from None
+    side = np.cross(normal, (1.0, 0.0, 0.0) if abs(normal[0]) < 0.9 else (0.0, 1.0, 0.0))
+    return np.array([centre, centre + normal, centre + radius * side / np.linalg.norm(side)])
+
+
+def _cylinder_points(obj, radius, label):
+    """((two axis points, a point on the surface), object coordinates; the radius in metres when
+    given, else 0: from the surface point). A mesh is fitted (``servo/fit.py``); an object with a
+    Radius is its own Z axis."""
+    if radius > 0.0:
+        return np.array([(0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)]), radius
+    if obj.type != "MESH" or len(obj.data.vertices) < 3:
+        raise RigError(f"{label} must be a mesh (a pole), or have a Radius (its Z axis is the cylinder's), to be a cylinder target")
+    try:
+        centre, axis, fitted, half = fit_cylinder(_vertices(obj))
+    except ServoError as exc:
+        raise RigError(f"{label}: {exc}") from None
+    side = np.cross(axis, (1.0, 0.0, 0.0) if abs(axis[0]) < 0.9 else (0.0, 1.0, 0.0))
+    return np.array([centre - half * axis, centre + half * axis, centre - half * axis + fitted * side / np.linalg.norm(side)]), 0.0
 
 
 def _mesh_corners(obj, label):

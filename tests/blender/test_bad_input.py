@@ -180,3 +180,44 @@ def test_float_noise_in_the_scales_of_a_long_chain_is_not_an_uneven_scale(empty_
     armature.pose.bones["b30"].scale = (1.0, 1.03, 1.0)
     bpy.context.view_layer.update()
     refused(bpy.ops.eye_servo.step, "bone 'b31' turns in a frame scaled unevenly .* by the scale of bone 'b30'", armature)
+
+
+def test_the_new_kinds_refuse_what_they_cannot_see_in_plain_words(empty_scene):
+    """Issue 14's targets: an empty as a line, a sphere as a circle or as a pole, a desired line of two
+    equal points, an ellipse with no size: refused, naming the target and saying why; nothing changes."""
+    import bmesh
+    from rigs import rig_with_ball
+    from addon.rig.errors import RigError
+    from addon.rig.session import RigSession
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    target = armature.eye_servo.targets[0]
+    empty = bpy.data.objects.new("Marker", None)
+    scene.collection.objects.link(empty)
+    cases = [(empty, "LINE", {}, "must be a mesh with an edge or a curve"),
+             (ball, "CIRCLE", {}, "not flat enough to be a circle"),
+             (ball, "CYLINDER", {}, "not a cylinder"),
+             (empty, "CYLINDER", {}, "or have a Radius"),
+             (ball, "POINT", {"relation": "ON_LINE", "desired_line": (0.3, 0.3, 0.3, 0.3)}, "the same point"),
+             (ball, "SPHERE_CENTRE", {"relation": "ON_LINE", "desired_line": (0.5, 0.5, 0.5, 0.5)}, "the same point")]
+    bm = bmesh.new()
+    bmesh.ops.create_circle(bm, cap_ends=True, radius=0.2, segments=16)
+    plate_mesh = bpy.data.meshes.new("Plate")
+    bm.to_mesh(plate_mesh)
+    bm.free()
+    plate = bpy.data.objects.new("Plate", plate_mesh)
+    scene.collection.objects.link(plate)
+    cases.append((plate, "CIRCLE", {"desired_ellipse": (0.0, 0.05, 0.0)}, "two positive semi-axes"))
+    pose = [tuple(b.rotation_quaternion) + tuple(b.rotation_euler) for b in armature.pose.bones]
+    for obj, kind, values, message in cases:
+        target.object, target.kind, target.relation = obj, kind, "AT"
+        for name, value in values.items():
+            setattr(target, name, value)
+        with pytest.raises(RigError, match=message) as caught:
+            session = RigSession(armature, scene)
+            session.step(session.read_state(), bpy.context.evaluated_depsgraph_get(), 1 / 30)
+        assert "target 1" in str(caught.value), caught.value
+        with pytest.raises(RuntimeError, match=message):
+            bpy.ops.eye_servo.bake(frame_start=1, frame_end=5)
+        assert [tuple(b.rotation_quaternion) + tuple(b.rotation_euler) for b in armature.pose.bones] == pose
+        target.desired_line, target.desired_ellipse = (0.2, 0.5, 0.8, 0.5), (0.1, 0.05, 0.0)

@@ -25,6 +25,8 @@ from mathutils import Euler, Matrix, Vector
 import addon.rig.session as session_module
 from addon.rig.bake import Bake
 from addon.rig.session import RigSession
+from addon.rig.targets import SphereCache, TargetReader
+from addon.servo.image_shapes import ellipse_axes
 from rigs import add_ball
 
 CLIP = "/usr/share/assimp/models/BVH/01_01.bvh"
@@ -38,6 +40,12 @@ KINDS = {
     "sphere_and_point": ("SPHERE", "POINT"),
     "four_points": ("POINT", "POINT", "POINT", "POINT"),
     "centre_polygon_point": ("SPHERE_CENTRE", "POLYGON", "POINT"),
+    # the paper's other features (issue 14)
+    "line": ("LINE",),
+    "circle": ("CIRCLE",),
+    "cylinder": ("CYLINDER",),
+    "point_on_line": ("POINT_ON_LINE",),
+    "line_and_point": ("LINE", "POINT"),
 }
 
 
@@ -94,14 +102,43 @@ def _in_front(camera, x, y, depth):
     return camera.matrix_world @ Vector((x * depth, y * depth, -depth))
 
 
+def _edge(bm):
+    bm.edges.new((bm.verts.new((-0.35, -0.12, 0.1)), bm.verts.new((0.35, 0.18, -0.1))))
+
+
+def _mesh_of(scene, name, build, matrix):
+    import bmesh
+    bm = bmesh.new()
+    build(bm)
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    obj = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(obj)
+    obj.matrix_world = matrix
+    return obj
+
+
 def _place_targets(scene, camera, kinds):
     """Objects in front of the eye as it is now, one per kind, spread over the view."""
+    import bmesh
     spots = [(0.05, 0.02, 2.6), (-0.18, 0.10, 2.2), (0.16, -0.12, 3.0), (-0.10, -0.14, 2.4)]
     objects = []
+    facing = camera.matrix_world.to_3x3().to_4x4()          # the eye's axes: x right, y up, -z ahead
     for index, kind in enumerate(kinds):
         x, y, depth = spots[index]
         where = _in_front(camera, x, y, depth)
-        if kind in ("SPHERE", "SPHERE_CENTRE"):
+        here = Matrix.Translation(where) @ facing
+        if kind == "LINE":                                   # a slanted edge across the view
+            obj = _mesh_of(scene, f"Edge{index}", _edge, here)
+        elif kind == "CIRCLE":                               # a plate, turned a little away from the eye
+            obj = _mesh_of(scene, f"Plate{index}", lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, radius=0.25, segments=24),
+                           here @ Matrix.Rotation(0.5, 4, "Y") @ Matrix.Rotation(0.3, 4, "X"))
+        elif kind == "CYLINDER":                             # a pole, leaning a little
+            obj = _mesh_of(scene, f"Pole{index}", lambda bm: bmesh.ops.create_cone(bm, cap_ends=True, radius1=0.08, radius2=0.08,
+                                                                                   depth=1.2, segments=16),
+                           here @ Matrix.Rotation(-1.45, 4, "X") @ Matrix.Rotation(0.2, 4, "Y"))
+        elif kind in ("SPHERE", "SPHERE_CENTRE"):
             obj = add_ball(scene, tuple(where), name=f"Ball{index}")
             obj.scale = (1.5, 1.5, 1.5)
         elif kind == "POLYGON":
@@ -131,8 +168,28 @@ def _desired_from_the_goal(armature, scene):
     session = RigSession(armature, scene)
     outcome = session.step(session.read_state(), bpy.context.evaluated_depsgraph_get(), 0.0, with_readings=True)
     intrinsics = session.intrinsics
-    for reading, target in zip(outcome.readings, settings.targets):
+    reader = TargetReader(settings, intrinsics, SphereCache())
+    for reading, target, (_, _, template) in zip(outcome.readings, settings.targets, reader.entries):
         rows = outcome.error[reading.rows]
+        if target.kind == "POINT" and target.relation == "ON_LINE":     # a line through where it is seen
+            seen = reading.current[0]
+            target.desired_line = (*(seen - (0.25, 0.08)), *(seen + (0.25, 0.08)))
+            target["goal_seen"] = tuple(seen)
+            continue
+        if target.kind in ("LINE", "CYLINDER"):
+            lines = (template.feature + rows).reshape(-1, 2)
+            points = [_points_on(intrinsics, line) for line in lines]
+            if target.kind == "LINE":
+                target.desired_line = tuple(points[0])
+            else:
+                target.desired_lines = tuple(np.concatenate(points))
+            continue
+        if target.kind == "CIRCLE":
+            centre, major, minor, angle = ellipse_axes(template.feature + rows)
+            unit = intrinsics.normalized_length_from_width_fraction(1.0)
+            target.desired = tuple(intrinsics.view_fraction_from_normalized(centre))
+            target.desired_ellipse = (major / unit, minor / unit, angle)
+            continue
         if target.kind == "POLYGON":
             desired = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
             seen = desired + rows.reshape(4, 2)
@@ -176,11 +233,39 @@ def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
     objects = _place_targets(scene, settings.camera, kinds)
     for obj, kind in zip(objects, kinds):
         target = settings.targets.add()
-        target.kind, target.object = kind, obj
+        target.object = obj
+        if kind == "POINT_ON_LINE":
+            target.kind, target.relation = "POINT", "ON_LINE"
+        else:
+            target.kind = kind
     _desired_from_the_goal(armature, scene)
     _set_pose(armature, chain, [(0.0, 0.0, 0.0)] * len(chain))
+    _lines_across_the_way(armature, scene)
     settings.gain, settings.feedforward, settings.limit_method = GAIN, False, method
     return scene, armature
+
+
+def _lines_across_the_way(armature, scene):
+    """A point to see on a line: the line through where the goal pose sees it, square to the way from
+    where the rest pose sees it (so the way there is the whole distance, not a slide along the line)."""
+    from bpy_extras.object_utils import world_to_camera_view
+    camera = armature.eye_servo.camera
+    for target in armature.eye_servo.targets:
+        if "goal_seen" not in target:
+            continue
+        goal = np.array(target["goal_seen"])
+        rest = np.array(world_to_camera_view(scene, camera, target.object.matrix_world.translation))[:2]
+        way = (goal - rest) / np.linalg.norm(goal - rest)
+        across = np.array([-way[1], way[0]]) * 0.25
+        target.desired_line = (*(goal - across), *(goal + across))
+
+
+def _points_on(intrinsics, line):
+    """Two view-fraction points 0.4 apart (normalized) on the image line (rho, theta)."""
+    rho, theta = line
+    foot = np.array([rho * np.cos(theta), rho * np.sin(theta)])
+    along = np.array([-np.sin(theta), np.cos(theta)])
+    return intrinsics.view_fraction_from_normalized(np.array([foot - 0.2 * along, foot + 0.2 * along])).reshape(-1)
 
 
 def _ancestry(armature, eye, root):
@@ -259,7 +344,7 @@ STYLES = [("PAPER", "NONE"), ("PAPER", "GRADIENT"), ("PAPER", "REDUNDANCY"),
 
 
 @pytest.mark.parametrize("style, method", STYLES)
-@pytest.mark.parametrize("kinds", ["four_points", "sphere_and_point", "polygon"])
+@pytest.mark.parametrize("kinds", ["four_points", "sphere_and_point", "polygon", "line_and_point", "circle", "cylinder"])
 @pytest.mark.parametrize("rig", list(RIGS))
 def test_limits_bind_the_task_is_scaled_and_still_converges(rig, kinds, style, method, monkeypatch):
     scene, armature = build(rig, KINDS[kinds], binding=True, method=method, style=style)

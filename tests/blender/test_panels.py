@@ -92,7 +92,8 @@ def test_overlay_geometry_puts_desired_and_current_in_the_frame(empty_scene):
     target.desired = (0.25, 0.75)
     rectangle = (100.0, 50.0, 420.0, 230.0)         # the frame drawn 320 x 180 px at (100, 50)
     geometry = overlay_geometry(armature.eye_servo, camera, scene, rectangle, bpy.context.evaluated_depsgraph_get())
-    desired, current, radius = geometry[0]
+    desired, current, radius, shape = geometry[0]
+    assert shape == "POINTS"
     np.testing.assert_allclose(desired[0], [100 + 0.25 * 320, 50 + 0.75 * 180])
     from bpy_extras.object_utils import world_to_camera_view
     v = world_to_camera_view(scene, camera, ball.matrix_world.translation)
@@ -164,3 +165,50 @@ def test_the_rig_panel_shows_both_eye_cameras_and_the_head_of_a_two_eyed_rig(emp
     assert [b["depress"] for b in buttons] == [False, True]                 # the rig has two eyes
     chain_labels = " ".join(draw("EYE_SERVO_PT_chain", context_for(metarig, scene)))
     assert "eye.L.rot_x" in chain_labels and "eye.R.rot_z" in chain_labels and "face" not in chain_labels
+
+
+def test_overlay_draws_lines_a_point_on_a_line_and_ellipses(empty_scene):
+    """Issue 14's targets in the eye view: a line's desired and current segments, a point kept on a
+    line (the line, the point), a circle's desired and current outlines, where Blender sees them."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from eye_servo.panels.overlay import overlay_geometry
+    import bmesh
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    settings = armature.eye_servo
+    settings.targets[0].relation = "ON_LINE"
+    settings.targets[0].desired_line = (0.2, 0.3, 0.8, 0.4)
+    mesh = bpy.data.meshes.new("Edge")
+    mesh.from_pydata([(-0.3, -1.6, 1.7), (0.4, -1.7, 2.0)], [(0, 1)], [])
+    edge = bpy.data.objects.new("Edge", mesh)
+    scene.collection.objects.link(edge)
+    bm = bmesh.new()
+    bmesh.ops.create_circle(bm, cap_ends=True, radius=0.2, segments=16)
+    plate_mesh = bpy.data.meshes.new("Plate")
+    bm.to_mesh(plate_mesh)
+    bm.free()
+    plate = bpy.data.objects.new("Plate", plate_mesh)
+    scene.collection.objects.link(plate)
+    plate.location = (-0.2, -2.0, 1.6)
+    plate.rotation_euler = (1.4, 0.0, 0.0)
+    for obj, kind in ((edge, "LINE"), (plate, "CIRCLE")):
+        target = settings.targets.add()
+        target.kind, target.object = kind, obj
+    settings.targets[1].desired_line = (0.1, 0.1, 0.9, 0.2)
+    bpy.context.view_layer.update()
+    rectangle = (0.0, 0.0, 100.0, 100.0)                  # pixels = percent of the view
+    geometry = overlay_geometry(settings, camera, scene, rectangle, bpy.context.evaluated_depsgraph_get())
+    (on_desired, on_current, _, on_shape), (line_desired, line_current, _, line_shape), (loop_desired, loop_current, _, loop_shape) = geometry
+    assert (on_shape, line_shape, loop_shape) == ("POINT_ON_LINE", "LINES", "LOOP")
+    np.testing.assert_allclose(on_desired, [[20, 30], [80, 40]], atol=1e-9)
+    v = world_to_camera_view(scene, camera, ball.matrix_world.translation)
+    np.testing.assert_allclose(on_current[0], [100 * v.x, 100 * v.y], atol=1e-3)
+    np.testing.assert_allclose(line_desired, [[10, 10], [90, 20]], atol=1e-9)
+    ends = [world_to_camera_view(scene, camera, edge.matrix_world @ vertex.co) for vertex in mesh.vertices]
+    np.testing.assert_allclose(line_current, [[100 * e.x, 100 * e.y] for e in ends], atol=1e-3)
+    rim = [world_to_camera_view(scene, camera, plate.matrix_world @ vertex.co) for vertex in plate_mesh.vertices]
+    rim = np.array([[100 * r.x, 100 * r.y] for r in rim])
+    assert len(loop_current) == 32 and len(loop_desired) == 32
+    # the drawn outline passes through the mesh's rim as Blender projects it
+    distances = np.min(np.linalg.norm(rim[:, None, :] - loop_current[None, :, :], axis=2), axis=1)
+    assert distances.max() < 1.0, distances
