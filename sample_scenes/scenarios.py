@@ -51,7 +51,7 @@ from sample_scenes.addon_loader import load_addon  # noqa: E402
 from sample_scenes.imaging import read_png, render_camera_png, strip_png  # noqa: E402
 from sample_scenes.plot import line_plot_png, write_png  # noqa: E402
 
-SCENARIOS = ("tracking", "painting", "approach", "passive", "gaze_shift")
+SCENARIOS = ("tracking", "painting", "approach", "passive", "gaze_shift", "on_line", "pole")
 ERROR = "eye_servo_error"
 
 TRACKING_FRAMES = (1, 120)
@@ -506,7 +506,9 @@ def summary(name, figures):
             "passive": ("frames", "pushes", "releases", "gaze_order", "dwell_error_max", "clip_identical"),
             "gaze_shift": ("settle_s", "paper_settle_s", "head_share_1s", "eye_in_head_1s_deg", "eye_leads",
                            "peak_eye_speed_dps", "torsion_deg", "binocular_vergence_end_deg",
-                           "binocular_geometric_end_deg", "binocular_worst_miss")}[name]
+                           "binocular_geometric_end_deg", "binocular_worst_miss"),
+            "on_line": ("error_frame1", "off_line_max", "slide_along_line", "yaw_range_on_line_deg", "yaw_range_at_deg"),
+            "pole": ("tilt_start_deg", "tilt_end_deg", "error_frame1", "error_end")}[name]
     parts = []
     for key in keys:
         value = figures[key]
@@ -525,6 +527,9 @@ def runner(name):
     if name == "gaze_shift":
         from sample_scenes.gaze_shift import run_gaze_shift
         return run_gaze_shift
+    if name in ("on_line", "pole"):
+        from sample_scenes import features
+        return {"on_line": features.run_on_line, "pole": features.run_pole}[name]
     return {"tracking": run_tracking, "painting": run_painting}[name]
 
 

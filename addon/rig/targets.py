@@ -314,7 +314,7 @@ def _reading(p, seen, task, rows, intrinsics, out_of_view):
             unit = axis / np.linalg.norm(axis)
             ends = np.array([q + ((end - q) @ unit) * unit for q, _ in cylinder_limbs(seen[0], axis, p.radius)
                              for end in seen[:2]])
-        return TargetReading(p.index, p.name, rows, view(project(ends)), p.draw, 0.0, "LINES")
+        return TargetReading(p.index, p.name, rows, view(project(_segments_in_front(ends))), p.draw, 0.0, "LINES")
     if p.kind == "CIRCLE" and not out_of_view:
         angles = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
         normal = (seen[1] - seen[0]) / np.linalg.norm(seen[1] - seen[0])
@@ -325,6 +325,25 @@ def _reading(p, seen, task, rows, intrinsics, out_of_view):
     count = len(p.desired) if p.kind in ("POINT", "SPHERE", "SPHERE_CENTRE", "POLYGON") else 1
     current = task.error[:2 * count].reshape(-1, 2) + p.desired[:count]
     return TargetReading(p.index, p.name, rows, view(current), view(p.desired[:count]), p.desired_radius)
+
+
+#: the depth (metres) a drawn segment is cut at when it reaches behind the eye
+NEAR = 1e-2
+
+
+def _segments_in_front(ends):
+    """Pairs of camera-frame points (2k, 3), each segment cut where it passes behind NEAR (a pole the
+    eye looks up along reaches behind it: its image is the part in front)."""
+    ends = np.array(ends, dtype=float)
+    for a in range(0, len(ends), 2):
+        p, q = ends[a], ends[a + 1]
+        if p[2] < NEAR and q[2] < NEAR:
+            ends[a] = ends[a + 1] = (0.0, 0.0, NEAR)         # nothing of it in front: a point at the centre
+        elif p[2] < NEAR or q[2] < NEAR:
+            front, back = (p, q) if p[2] >= NEAR else (q, p)
+            cut = front + (back - front) * (front[2] - NEAR) / (front[2] - back[2])
+            ends[a], ends[a + 1] = front, cut
+    return ends
 
 
 def read_tasks(settings, camera_rotation, camera_origin, intrinsics, depsgraph, spheres):

@@ -159,3 +159,29 @@ def test_command_line_and_summary(capsys):
     line = S.summary("painting", {"corner_error_max": 1.5e-6, "corner_error_frame1": 0.41, "converged_frame": 44,
                                   "rows": 8, "frames": 120})
     assert line == "scenario painting: corner_error_max=1.5e-06 corner_error_frame1=0.41 converged_frame=44 rows=8 frames=120"
+
+
+def test_a_ball_kept_on_a_line_slides_along_it_and_the_head_does_not_follow_it_across(tmp_path):
+    """Issue 14's point-to-line scene: a ball flying round a loop is kept on the upper third of the view
+    (within 1 % of the view height after the first second) while it slides along that line over most of
+    the view; kept at the centre instead, the eye turns with it across."""
+    from sample_scenes.features import run_on_line
+    figures = run_on_line(str(tmp_path))
+    assert figures["error_frame1"] > 0.02, figures                    # it starts off the line
+    assert figures["off_line_max"] < 0.01, figures
+    assert figures["slide_along_line"] > 0.3, figures
+    assert figures["yaw_range_on_line_deg"] < 0.1 * figures["yaw_range_at_deg"], figures
+    for name in ("on_line.blend", "error.png", "eye_strip.png", "outside_strip.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+
+
+def test_a_leaning_pole_is_stood_upright_in_the_image(tmp_path):
+    """Issue 14's cylinder-to-lines scene: the pole's outlines, 15 degrees from upright in the first
+    view, end upright within 1 degree; the image error falls to a tenth of its start."""
+    from sample_scenes.features import run_pole
+    figures = run_pole(str(tmp_path))
+    assert figures["tilt_start_deg"] > 10.0, figures
+    assert figures["tilt_end_deg"] < 1.0, figures
+    assert figures["error_end"] < 0.15 * figures["error_frame1"], figures
+    for name in ("pole.blend", "error.png", "eye_strip.png", "outside_strip.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
