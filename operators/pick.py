@@ -3,10 +3,15 @@
 ``eye_servo.pick_desired`` looks through the rig's eye camera (restoring the previous view
 on exit); a left click sets the active target's desired position at the clicked point of the
 camera frame as drawn (any zoom, pan or aspect); a polygon takes its four corners one click
-each; for a sphere the mouse wheel sets the desired apparent size. Right click or Esc
-restores the old values. ``eye_servo.pick_object`` makes the clicked object the active
+each; for a sphere the mouse wheel sets the desired apparent size. A line (a LINE target, or a point
+On a Line) takes two clicks: the first sets one end, the line then follows the mouse to the second,
+and holding the second click down drags it until released; a cylinder takes two such lines (its
+outlines). A circle's ellipse: press at its centre and drag out its long semi-axis (length and
+angle), the wheel sets the short one. Right click or Esc restores the old values. ``eye_servo.pick_object`` makes the clicked object the active
 target's object.
 """
+
+import math
 
 import bpy
 from bpy_extras import view3d_utils
@@ -57,8 +62,24 @@ class _ViewThroughEye:
         self.space.overlay.show_bones = show_bones
 
 
+def _set_line_point(target, index, fraction):
+    """Point ``index`` (0-3 of a cylinder's two outlines, 0-1 of a line) of the target's desired line(s)."""
+    if target.kind == "CYLINDER":
+        values = list(target.desired_lines)
+        values[2 * index:2 * index + 2] = fraction
+        target.desired_lines = values
+    else:
+        values = list(target.desired_line)
+        values[2 * index:2 * index + 2] = fraction
+        target.desired_line = values
+
+
+def _line_points(target):
+    return list(target.desired_lines if target.kind == "CYLINDER" else target.desired_line)
+
+
 class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
-    """Click in the eye-camera view where the active target must be seen (a polygon: its four corners; a sphere: wheel sets its size)"""
+    """Click in the eye-camera view where the active target must be seen (a polygon: its four corners; a sphere: wheel sets its size; a line: two clicks; an ellipse: press at its centre and drag)"""
 
     bl_idname = "eye_servo.pick_desired"
     bl_label = "Pick Desired Position"
@@ -81,9 +102,24 @@ class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
             return False
         return True
 
+    def _mode(self):
+        """What a click sets: CORNERS, LINES (``self.lines`` of them), ELLIPSE or POINT."""
+        target = self.target
+        if target.kind == "POLYGON":
+            return "CORNERS"
+        if target.kind in ("LINE", "CYLINDER") or (target.kind in ("POINT", "SPHERE_CENTRE") and target.relation == "ON_LINE"):
+            return "LINES"
+        return "ELLIPSE" if target.kind == "CIRCLE" else "POINT"
+
     def _help(self):
         kind = self.target.kind
-        if kind == "POLYGON":
+        mode = self._mode()
+        if mode == "LINES":
+            which = f" of outline {self.corner // 2 + 1} of 2" if kind == "CYLINDER" else ""
+            what = f"Click the {'first' if self.corner % 2 == 0 else 'second'} point of the line{which} (hold and drag to adjust)"
+        elif mode == "ELLIPSE":
+            what = "Press at the ellipse's centre and drag out its long semi-axis; wheel: its short semi-axis"
+        elif kind == "POLYGON":
             what = f"Click corner {self.corner + 1} of 4"
         elif kind == "SPHERE":
             what = "Click where the sphere's centre must be seen; wheel: apparent size"
@@ -95,8 +131,10 @@ class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
         self.armature, self.target = _active_target(context)
         self.area = _view_area(context)
         self.region = main_region(self.area)
-        self.saved = (tuple(self.target.desired), tuple(self.target.desired_corners), self.target.desired_radius)
-        self.corner = 0
+        self.saved = (tuple(self.target.desired), tuple(self.target.desired_corners), self.target.desired_radius,
+                      tuple(self.target.desired_line), tuple(self.target.desired_lines), tuple(self.target.desired_ellipse))
+        self.corner = 0                 # the corner, or the line's point (two a line), picked next
+        self.dragging = False           # a line's second point or an ellipse's axis follows the mouse
         self.view = _ViewThroughEye(self.area, self.armature.eye_servo.camera)
         self.area.header_text_set(self._help())
         context.workspace.status_text_set(self._help())
@@ -111,10 +149,13 @@ class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
         self.area.tag_redraw()
 
     def _cancel(self, context):
-        desired, corners, radius = self.saved
+        desired, corners, radius, line, lines, ellipse = self.saved
         self.target.desired = desired
         self.target.desired_corners = corners
         self.target.desired_radius = radius
+        self.target.desired_line = line
+        self.target.desired_lines = lines
+        self.target.desired_ellipse = ellipse
         self._end(context)
         return {"CANCELLED"}
 
@@ -138,11 +179,18 @@ class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
     def _modal(self, context, event):
         if event.type in {"RIGHTMOUSE", "ESC"} and event.value == "PRESS":
             return self._cancel(context)
-        if event.type in {"WHEELUPMOUSE", "WHEELDOWNMOUSE"} and self.target.kind == "SPHERE":
+        if event.type in {"WHEELUPMOUSE", "WHEELDOWNMOUSE"} and self.target.kind in ("SPHERE", "CIRCLE"):
             factor = SIZE_STEP if event.type == "WHEELUPMOUSE" else 1.0 / SIZE_STEP
-            self.target.desired_radius = min(0.5, max(0.001, self.target.desired_radius * factor))
+            if self.target.kind == "SPHERE":
+                self.target.desired_radius = min(0.5, max(0.001, self.target.desired_radius * factor))
+            else:
+                major, minor, angle = self.target.desired_ellipse
+                self.target.desired_ellipse = (major, min(major, max(0.001, minor * factor)), angle)
             self.area.tag_redraw()
             return {"RUNNING_MODAL"}
+        mode = self._mode()
+        if mode in ("LINES", "ELLIPSE"):
+            return self._shape_event(context, event, mode)
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
             fraction = self.clicked_fraction(context, event)
             if fraction is None:
@@ -165,6 +213,83 @@ class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
         if event.type == "MOUSEMOVE":
             self.area.tag_redraw()
         return {"PASS_THROUGH"} if event.type in {"MIDDLEMOUSE", "TRACKPADPAN", "TRACKPADZOOM"} else {"RUNNING_MODAL"}
+
+
+
+    def _shape_event(self, context, event, mode):
+        """Picking a line (two clicks, the second dragged until released) or an ellipse (press at the
+        centre, drag out the long semi-axis)."""
+        target = self.target
+        fraction = None
+        if event.type in {"LEFTMOUSE", "MOUSEMOVE"}:
+            fraction = self.clicked_fraction(context, event)
+        if event.type == "MOUSEMOVE":
+            if fraction is not None and (self.dragging or (mode == "LINES" and self.corner % 2 == 1)):
+                point = (float(fraction[0]), float(fraction[1]))
+                if mode == "LINES":
+                    _set_line_point(target, self.corner, point)
+                else:
+                    self._drag_ellipse(context, point)
+                self.area.tag_redraw()
+            return {"RUNNING_MODAL"}
+        if event.type != "LEFTMOUSE":
+            return {"PASS_THROUGH"} if event.type in {"MIDDLEMOUSE", "TRACKPADPAN", "TRACKPADZOOM"} else {"RUNNING_MODAL"}
+        if fraction is None:
+            if event.value == "PRESS":
+                self.report({"WARNING"}, "Click inside the 3D viewport, in the eye camera's view")
+            return {"RUNNING_MODAL"}
+        point = (float(fraction[0]), float(fraction[1]))
+        if mode == "ELLIPSE":
+            if event.value == "PRESS":
+                target.desired = point
+                self.dragging = True
+            elif event.value == "RELEASE" and self.dragging:
+                self._drag_ellipse(context, point)
+                self._end(context)
+                return {"FINISHED"}
+            return {"RUNNING_MODAL"}
+        if event.value == "PRESS":
+            _set_line_point(target, self.corner, point)
+            if self.corner % 2 == 0:                            # the first point: the second follows the mouse
+                _set_line_point(target, self.corner + 1, point)
+                self.corner += 1
+            else:
+                self.dragging = True                            # the second: dragged until released
+        elif event.value == "RELEASE" and self.dragging:
+            _set_line_point(target, self.corner, point)
+            self.dragging = False
+            values = _line_points(target)
+            a, b = values[2 * self.corner - 2:2 * self.corner], values[2 * self.corner:2 * self.corner + 2]
+            if abs(a[0] - b[0]) + abs(a[1] - b[1]) < 1e-4:
+                self.corner -= 1                                # one point twice: pick the second again
+                self.report({"WARNING"}, "The line's two points are the same: click its second point elsewhere")
+            else:
+                self.corner += 1
+                if self.corner >= (4 if target.kind == "CYLINDER" else 2):
+                    self._end(context)
+                    return {"FINISHED"}
+            self.area.header_text_set(self._help())
+            context.workspace.status_text_set(self._help())
+        self.area.tag_redraw()
+        return {"RUNNING_MODAL"}
+
+
+    def _drag_ellipse(self, context, point):
+        """The ellipse's long semi-axis from its centre (``desired``) to ``point``: its length (a fraction
+        of the image width) and angle as seen; the short one keeps its share of the long."""
+        region, scene = self.region, context.scene
+        rectangle = camera_frame_in_region(region, self.view.region_3d, self.armature.eye_servo.camera, scene)
+        if rectangle is None:
+            return
+        left, bottom, right, top = rectangle
+        centre = self.target.desired
+        dx, dy = (point[0] - centre[0]) * (right - left), (point[1] - centre[1]) * (top - bottom)    # pixels
+        length = math.hypot(dx, dy) / (right - left)
+        if length < 1e-4:
+            return
+        major, minor, _ = self.target.desired_ellipse
+        share = minor / major if major > 0.0 else 0.5
+        self.target.desired_ellipse = (length, length * min(1.0, share), math.atan2(dy, dx))
 
 
 class EYE_SERVO_OT_pick_object(bpy.types.Operator):

@@ -63,10 +63,7 @@ class EYE_SERVO_PT_targets(EyeServoPanel, bpy.types.Panel):
         if target.kind in ("SPHERE", "SPHERE_CENTRE", "CYLINDER"):
             col.prop(target, "radius")
         col.prop(target, "weight")
-        if target.kind in ("POINT", "SPHERE", "SPHERE_CENTRE", "POLYGON") and not on_line:
-            col.operator("eye_servo.pick_desired", icon="RESTRICT_SELECT_OFF", text="Pick in Eye View")
-        else:                                   # (picking lines and ellipses: not yet)
-            col.label(text="Type the desired line or ellipse: picking it is for points", icon="INFO")
+        col.operator("eye_servo.pick_desired", icon="RESTRICT_SELECT_OFF", text="Pick in Eye View")
 
 
 CLASSES = (EYE_SERVO_UL_targets, EYE_SERVO_PT_targets)

@@ -262,6 +262,14 @@ def colour_near(image, x, y, rgb, radius=1, tolerance=40):
     return close.size > 0 and close.mean() > 0.5, patch[radius, radius].tolist() if patch.size else None
 
 
+def colour_on(image, x, y, rgb, radius=2, tolerance=40):
+    """True when a pixel within radius of window (x, y) has this colour (a line 2 px wide passes there)."""
+    xi, yi = int(np.floor(x)), int(np.floor(y))
+    patch = image[yi - radius:yi + radius + 1, xi - radius:xi + radius + 1].astype(int)
+    close = np.all(np.abs(patch - np.array(rgb)) <= tolerance, axis=2)
+    return bool(close.any()), patch[radius, radius].tolist() if patch.size else None
+
+
 def ray_fraction(region, region_3d, scene, camera, point):
     """Camera-view fractions of the view ray through a region pixel (independent of the frame)."""
     origin = view3d_utils.region_2d_to_origin_3d(region, region_3d, point)
@@ -430,6 +438,53 @@ def session(args, results):
         check(f"pick {number} ({name}): desired matches the view ray through the click within 1 px",
               np.all(ray_px <= 1.0), f"ray {ray.round(4).tolist()}, error {ray_px.round(3).tolist()} px")
     region_3d.view_camera_zoom, region_3d.view_camera_offset = 0.0, (0.0, 0.0)
+
+    # 4b. A line (the ball On a Line): two clicks, the second held and dragged before its release.
+    saved_desired = tuple(target.desired)
+    target.relation = "ON_LINE"
+    yield 0.3
+    button = yield from find_button(operator_button("bpy.ops.eye_servo.pick_desired("))
+    if check("line pick: Pick in Eye View button found", button is not None, button):
+        yield from click(*button)
+        through = yield from wait_until(lambda: view.looks_through(space, scene, camera), 3.0)
+        yield 0.3
+        rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
+        if check("line pick: the viewport looks through the eye", through and rectangle is not None, rectangle):
+            left, bottom, right, top = map(float, rectangle)
+            width, height = right - left, top - bottom
+
+            def at(fraction):
+                return region.x + int(round(left + fraction[0] * width)), region.y + int(round(bottom + fraction[1] * height))
+            first, second, dragged = (0.2, 0.3), (0.7, 0.55), (0.78, 0.64)
+            yield from click(*at(first))                                       # the first point
+            move(*at(second))
+            yield 0.1
+            window().event_simulate("LEFTMOUSE", "PRESS", x=at(second)[0], y=at(second)[1])
+            yield 0.05
+            move(*at(dragged))                                                 # held: dragged on
+            yield 0.1
+            window().event_simulate("LEFTMOUSE", "RELEASE", x=at(dragged)[0], y=at(dragged)[1])
+            done = yield from wait_until(lambda: not view.looks_through(space, scene, camera), 3.0)
+            stored = np.array(target.desired_line).reshape(2, 2)
+            error_px = np.abs(stored - np.array([first, dragged])) * np.array([width, height])
+            results.info["line pick"] = {"stored": stored.round(5).tolist(), "error_px": error_px.round(3).tolist()}
+            check("line pick: ended and restored the view", done, f"perspective {region_3d.view_perspective}")
+            check("line pick: the line's two points match the click and the drag's end within 1 px",
+                  np.all(error_px <= 1.0), f"stored {stored.round(4).tolist()}, error {error_px.round(3).tolist()} px")
+            # the overlay draws it: red at the line's middle in the eye's view
+            space.use_local_camera, space.camera = True, camera
+            region_3d.view_perspective = "CAMERA"
+            area.tag_redraw()
+            yield 0.3
+            rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
+            shot = screenshot(os.path.join(args.out, "line_overlay.png"))
+            middle = viewport.region_from_fraction(stored.mean(axis=0), rectangle)
+            red, pixel = colour_on(load_rgb(shot), region.x + middle[0], region.y + middle[1], DESIRED_RGB)
+            check("line pick: the overlay draws the desired line in red", red,
+                  f"at {np.round(middle, 1).tolist()}: pixel {pixel}")
+            region_3d.view_perspective = "PERSP"
+    target.relation, target.desired = "AT", saved_desired
+    yield 0.2
 
     # 5. Bake from the panel's button (the modal bake, progress in the status bar). Over 6000
     # frames: the bake is fast enough (about 150 us a frame on this rig) that a short range could
