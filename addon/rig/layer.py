@@ -69,6 +69,7 @@ import bpy
 from .errors import RigError
 from .keys import channel_key_state, fcurves_of, read_keys, remove_keys, replace_keys
 from .paths import bone_of
+from .quaternions import IDENTITY, conjugate, normalized, one_hemisphere, product
 
 TRACK_NAME = "Eye Servo Gaze"
 ACTION_SUFFIX = " Gaze"
@@ -153,38 +154,7 @@ def _per_block(flag, count, name):
     return flags
 
 
-# --------------------------------------------------------------------------- quaternions
-
-def _qmul(a, b):
-    """Hamilton products of (..., 4) quaternions (w, x, y, z), Blender's ``a @ b``."""
-    aw, av = a[..., :1], a[..., 1:]
-    bw, bv = b[..., :1], b[..., 1:]
-    w = aw * bw - np.sum(av * bv, axis=-1, keepdims=True)
-    v = aw * bv + bw * av + np.cross(av, bv)
-    return np.concatenate([w, v], axis=-1)
-
-
-def _qnormalize(q):
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(norm < 1e-12):
-        raise RigError("a quaternion channel is zero (0, 0, 0, 0): it is no rotation")
-    return q / norm
-
-
-def _qconj(q):
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def _hemisphere(q, previous):
-    """Flip rows of (frames, 4) ``q`` so consecutive rows (and ``previous``) agree in sign."""
-    q = q.copy()
-    reference = previous if previous is not None else np.array([1.0, 0.0, 0.0, 0.0])
-    for row in range(len(q)):
-        if np.dot(q[row], reference) < 0.0:
-            q[row] = -q[row]
-        reference = q[row]
-    return q
-
+# --------------------------------------------------------------------------- Euler turns
 
 def _unwrap(angles, previous):
     """Shift (frames, 3) Euler offsets by whole turns: the first row within (-pi, pi] (or
@@ -201,7 +171,7 @@ def _unwrap(angles, previous):
 
 # --------------------------------------------------------------------------- offsets
 
-_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+_IDENTITY = IDENTITY
 BLENDS = ("COMBINE", "ADD")
 
 
@@ -252,16 +222,16 @@ def offset_values(base, total, modes, layer_below=True, previous=None, blend=DEF
         b, t = base[:, start:stop], total[:, start:stop]
         p = None if prior is None else prior[start:stop]
         if kind == "QUATERNION":
-            nb, t = _qnormalize(b), _qnormalize(t)
+            nb, t = normalized(b), normalized(t)
             if blend == "ADD" and not is_below:
                 t = np.where(np.sum(t * b, axis=1, keepdims=True) < 0.0, -t, t)
                 out[:, start:stop] = t - b
                 continue
-            layer = _qmul(t, _qconj(nb)) if is_below else _qmul(_qconj(nb), t)
+            layer = product(t, conjugate(nb)) if is_below else product(conjugate(nb), t)
             if blend == "ADD":
-                out[:, start:stop] = _hemisphere(layer, None if p is None else p + _IDENTITY) - _IDENTITY
+                out[:, start:stop] = one_hemisphere(layer, None if p is None else p + _IDENTITY) - _IDENTITY
             else:
-                out[:, start:stop] = _hemisphere(layer, p)
+                out[:, start:stop] = one_hemisphere(layer, p)
         elif kind == "AXIS_ANGLE":
             t = t.copy()
             away = np.sum(t[:, 1:] * b[:, 1:], axis=1) < 0.0
@@ -291,11 +261,11 @@ def compose_values(base, layer, modes, layer_below=True, blend=DEFAULT_BLEND):
         b, g = base[:, start:stop], layer[:, start:stop]
         if kind == "QUATERNION":
             if blend == "ADD":
-                out[:, start:stop] = _qmul(_qnormalize(_IDENTITY + g), _qnormalize(b)) if is_below \
-                    else _qnormalize(b + g)
+                out[:, start:stop] = product(normalized(_IDENTITY + g), normalized(b)) if is_below \
+                    else normalized(b + g)
             else:
-                b, g = _qnormalize(b), _qnormalize(g)
-                out[:, start:stop] = _qmul(g, b) if is_below else _qmul(b, g)
+                b, g = normalized(b), normalized(g)
+                out[:, start:stop] = product(g, b) if is_below else product(b, g)
         else:
             out[:, start:stop] = b + g
     return out[0] if one else out

@@ -13,6 +13,7 @@ import math
 import numpy as np
 from mathutils import Euler, Matrix, Quaternion
 
+from . import quaternions
 from .paths import bone_path
 
 
@@ -63,31 +64,10 @@ def channel_values(rotation, mode, previous=None):
     return tuple(matrix.to_euler(mode))
 
 
-def _quaternion_product(a, b):
-    """Hamilton products a b of stacked quaternions (w, x, y, z), (F, 4) each."""
-    w1, x1, y1, z1 = a.T
-    w2, x2, y2, z2 = b.T
-    return np.stack((w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2), axis=1)
-
-
 def euler_quaternions(angles, order, prior=None):
-    """Quaternions (F, 4) of Euler angles (F, 3) in ``order`` (Blender's: the first letter applied
-    first), each in the hemisphere of the one before (the first: of ``prior``), as
-    ``Quaternion.make_compatible`` keeps them."""
-    angles = np.asarray(angles, dtype=float)
-    q = None
-    for letter in order:                                  # q = q_third q_second q_first
-        k = "XYZ".index(letter)
-        half = 0.5 * angles[:, k]
-        elemental = np.zeros((len(angles), 4))
-        elemental[:, 0] = np.cos(half)
-        elemental[:, 1 + k] = np.sin(half)
-        q = elemental if q is None else _quaternion_product(elemental, q)
-    previous = np.concatenate(([prior if prior is not None else q[0]], q[:-1]))
-    flips = np.sign(np.einsum("ij,ij->i", q, previous))
-    flips[flips == 0] = 1.0
-    return q * np.cumprod(flips)[:, None]
+    """Quaternions (F, 4) of Euler angles (F, 3) in ``order``, each in the hemisphere of the one before
+    (the first: of ``prior``): ``quaternions.of_euler``."""
+    return quaternions.of_euler(angles, order, prior)
 
 
 def channel_table(chain, eulers, locations, prior):
