@@ -30,7 +30,13 @@ import bpy
 
 from .errors import RigError
 
-try:                    # 5.0+; imported with the add-on (Blender writes no bytecode: a first bake would compile it)
+# Blender's own lookups where it has them (imported with the add-on: Blender writes no bytecode, a first
+# bake would compile them): the channelbag of a slot from 4.4 (4.5 has it), made when missing from 5.0
+try:
+    from bpy_extras.anim_utils import action_get_channelbag_for_slot
+except ImportError:
+    action_get_channelbag_for_slot = None
+try:
     from bpy_extras.anim_utils import action_ensure_channelbag_for_slot
 except ImportError:
     action_ensure_channelbag_for_slot = None
@@ -194,15 +200,13 @@ def ensure_action(id_block, name=None):
 
 def _channelbag(action, slot, create):
     """The channelbag of ``slot`` in ``action`` (4.4+), made on the first strip if asked."""
-    for layer in action.layers:
-        for strip in layer.strips:
-            if strip.type != "KEYFRAME":
-                continue
-            bag = strip.channelbag(slot)
-            if bag is not None:
-                return bag
-    if not create:
-        return None
+    if action_get_channelbag_for_slot is not None:
+        bag = action_get_channelbag_for_slot(action, slot)
+    else:
+        bag = next((strip.channelbag(slot) for layer in action.layers for strip in layer.strips
+                    if strip.type == "KEYFRAME" and strip.channelbag(slot) is not None), None)
+    if bag is not None or not create:
+        return bag
     if action_ensure_channelbag_for_slot is not None:
         return action_ensure_channelbag_for_slot(action, slot)
     layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
