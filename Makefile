@@ -18,9 +18,9 @@ sysdeps:
 		apt-get install -y -qq -o DPkg::Lock::Timeout=300 libvulkan1 >/dev/null; }; } || \
 		echo "warning: libvulkan.so.1 is missing (Debian: apt-get install libvulkan1): bpy will not import"
 
-$(VENV)/.ready: requirements.txt | sysdeps
+$(VENV)/.ready: requirements.txt requirements-dev.txt | sysdeps
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements.txt
+	$(VENV)/bin/pip install -q --disable-pip-version-check bpy==$(BPY) -r requirements.txt -r requirements-dev.txt
 	touch $@
 
 # Motion capture and third-party humanoids for the tests: CMU clips and BCN_Epileptic from Debian's
@@ -84,6 +84,10 @@ EYE_SERVO_TRIALS ?= 10000
 
 test-blender: mocap
 	@if [ -z "$(BLENDER)" ]; then $(NO_BLENDER); fi
+	@case "$(BLENDER)" in *real-blender*) ../shared/tools/real-blender --exec bash -c \
+		"python3 -c 'import matplotlib, PIL' 2>/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq --no-install-recommends python3-matplotlib python3-pil >/dev/null; }" || \
+		echo "warning: matplotlib is missing in the Debian root: the sample scenes' plots will fail";; esac
 	home=$$(mktemp -d /tmp/eye-servo-blender.XXXXXX) && \
 	REAL_BLENDER_BIND="$$REAL_BLENDER_BIND:/usr/share/assimp" \
 	HOME=$$home BLENDER_USER_RESOURCES=$$home/blender EYE_SERVO_TRIALS=$(EYE_SERVO_TRIALS) \

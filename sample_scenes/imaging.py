@@ -1,20 +1,16 @@
-"""Headless renders through a given camera, a minimal PNG reader, and image strips.
+"""Headless renders through a given camera, and image strips.
 
 ``render_camera_png`` renders one frame with Workbench (``bpy.ops.render.render`` with
 ``write_still``) and restores the scene's camera and render settings afterwards.
-``read_png`` decodes the 8-bit grey/RGB/RGBA non-interlaced PNGs Blender (and ``plot``)
-write, with zlib and numpy (filters 0-4); ``strip_png`` joins equally sized PNGs side by side.
+``read_png`` reads a PNG (Pillow, a development dependency); ``strip_png`` joins equally sized
+PNGs side by side.
 """
 
 import os
-import struct
-import zlib
 
 import numpy as np
 
 from .plot import write_png
-
-_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def render_camera_png(scene, camera, path, resolution=(320, 240), engine="BLENDER_WORKBENCH"):
@@ -52,66 +48,14 @@ def render_camera_png(scene, camera, path, resolution=(320, 240), engine="BLENDE
     return path
 
 
-def _unfilter(data, height, stride, bpp):
-    out = np.zeros((height, stride), dtype=np.uint8)
-    prev = np.zeros(stride, dtype=np.int32)
-    pos = 0
-    for y in range(height):
-        kind = data[pos]
-        row = np.frombuffer(data, np.uint8, stride, pos + 1).astype(np.int32)
-        pos += stride + 1
-        if kind == 0:
-            cur = row
-        elif kind == 1:                                    # Sub: running sum per channel
-            cur = np.cumsum(row.reshape(-1, bpp), axis=0).ravel() & 0xFF
-        elif kind == 2:                                    # Up
-            cur = (row + prev) & 0xFF
-        elif kind in (3, 4):                               # Average, Paeth: left to right
-            cur = row.tolist()
-            up = prev.tolist()
-            for i in range(stride):
-                a = cur[i - bpp] if i >= bpp else 0
-                b = up[i]
-                if kind == 3:
-                    cur[i] = (cur[i] + ((a + b) >> 1)) & 0xFF
-                else:
-                    c = up[i - bpp] if i >= bpp else 0
-                    p = a + b - c
-                    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                    pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-                    cur[i] = (cur[i] + pred) & 0xFF
-            cur = np.array(cur, dtype=np.int32)
-        else:
-            raise ValueError(f"bad PNG filter type {kind}")
-        out[y] = cur
-        prev = cur
-    return out
-
-
 def read_png(path):
-    """Decode an 8-bit, non-interlaced grey/RGB/RGBA PNG into an (h, w, c) uint8 array (row 0 = top)."""
-    with open(path, "rb") as f:
-        blob = f.read()
-    if blob[:8] != _SIGNATURE:
-        raise ValueError(f"{path} is not a PNG file")
-    pos, idat, header = 8, [], None
-    while pos < len(blob):
-        length, kind = struct.unpack(">I4s", blob[pos:pos + 8])
-        body = blob[pos + 8:pos + 8 + length]
-        pos += 12 + length
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body)
-        elif kind == b"IDAT":
-            idat.append(body)
-        elif kind == b"IEND":
-            break
-    width, height, depth, colour, _, _, interlace = header
-    channels = {0: 1, 2: 3, 4: 2, 6: 4}.get(colour)
-    if depth != 8 or channels is None or interlace:
-        raise ValueError(f"{path}: only 8-bit non-interlaced grey/RGB/RGBA PNGs are supported")
-    raw = zlib.decompress(b"".join(idat))
-    rows = _unfilter(raw, height, width * channels, channels)
-    return rows.reshape(height, width, channels)
+    """An 8-bit PNG as an (h, w, c) uint8 array, row 0 = top (c = 1..4, as stored)."""
+    from PIL import Image
+    with Image.open(path) as image:
+        if image.mode not in ("L", "LA", "RGB", "RGBA"):
+            image = image.convert("RGBA" if "A" in image.getbands() else "RGB")
+        pixels = np.asarray(image, dtype=np.uint8)
+    return pixels[:, :, None] if pixels.ndim == 2 else pixels
 
 
 def strip_png(paths, out_path):

@@ -9,7 +9,7 @@ from mathutils import Euler, Quaternion, Vector
 
 from sample_scenes import humanoid as H
 from sample_scenes.imaging import read_png, render_camera_png, strip_png
-from sample_scenes.plot import line_plot_png, nice_ticks, read_png_size, write_png
+from sample_scenes.plot import line_plot_png, read_png_size, write_png
 
 DOF = {"5DOF": 5, "9DOF": 9, "12DOF": 12}
 FREE_ROTATION = {
@@ -293,17 +293,11 @@ def test_line_plot(tmp_path):
     assert img.shape == (360, 640, 3) and (img < 255).any()
     assert ((img[:, :, 0] > 180) & (img[:, :, 1] < 80) & (img[:, :, 2] < 80)).sum() > 200
     assert ((img[:, :, 2] > 180) & (img[:, :, 0] < 80)).sum() > 200
-    dark = (img.sum(axis=2) < 100).sum()
-    assert dark > 1000                           # axes, ticks, labels, title
+    dark = (img.sum(axis=2) < 150).sum()
+    assert dark > 1000                           # axes, ticks, labels, title (matplotlib draws them)
     small = line_plot_png(str(tmp_path / "small.png"), [("", [0, 1], [5, 5], (0, 0, 0))], size=(200, 100))
     assert read_png_size(small) == (200, 100)
     nan = line_plot_png(str(tmp_path / "nan.png"), [("a", [0, 1, 2, 3], [1, np.nan, 2, 1e-5], (0, 0, 0))])
     assert read_png_size(nan) == (640, 360)
 
 
-def test_nice_ticks():
-    assert nice_ticks(0, 1) == pytest.approx([0, 0.2, 0.4, 0.6, 0.8, 1.0])
-    assert nice_ticks(1, 120)[0] <= 1 and nice_ticks(1, 120)[-1] >= 120
-    ticks = nice_ticks(-0.053, 0.21)
-    assert ticks[0] <= -0.053 and ticks[-1] >= 0.21 and 4 <= len(ticks) <= 10
-    assert len(nice_ticks(3, 3)) >= 2
