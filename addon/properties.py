@@ -22,7 +22,8 @@ TARGET_KINDS = [
     ("SPHERE", "Sphere", "See the object's bounding sphere centred at the desired position with the desired apparent size"),
     ("SPHERE_CENTRE", "Sphere Centre", "See the object's bounding sphere centred at the desired position, any size"),
     ("POLYGON", "Polygon", "See the mesh's corners (e.g. a painting's four) at the desired corners"),
-    ("LINE", "Line", "See a line (the mesh's first edge, or a curve's first two points) on the desired image line"),
+    ("LINE", "Line", "See a line (the mesh's selected edge or first edge, a curve's first two points, or the line "
+     "between two objects) on the desired image line"),
     ("CIRCLE", "Circle", "See a circle or disc (a mesh: a clock face, a plate) as the desired ellipse"),
     ("CYLINDER", "Cylinder", "See a cylinder's two outlines (a pole, a trunk: a mesh, or the object's Z axis with a "
      "radius) on the two desired image lines"),
@@ -47,6 +48,9 @@ class EyeServoTarget(bpy.types.PropertyGroup):
                        description="Which image feature of the object the eye servoes on")
     object: PointerProperty(name="Object", type=bpy.types.Object,
                             description="The scene object this target follows, read every frame")
+    second_object: PointerProperty(name="To", type=bpy.types.Object,
+                                   description="Line: the line from Object's origin to this object's origin "
+                                   "(empty: Object's own edge or curve)")
     desired: FloatVectorProperty(name="Desired", size=2, default=(0.5, 0.5), soft_min=0.0, soft_max=1.0,
                                  description="Where the eye must see the target, as fractions of the camera view: (0.5, 0.5) is the centre, (0, 0) the bottom-left corner")
     desired_radius: FloatProperty(name="Desired Size", default=0.1, min=0.001, soft_max=0.5,

@@ -32,11 +32,17 @@ class EYE_SERVO_OT_target_add(bpy.types.Operator):
             if bad:
                 self.report({"ERROR"}, f"A polygon target needs a mesh with 4 corners: {', '.join(bad)} is not one")
                 return {"CANCELLED"}
+        pairs = {}
         if self.kind == "LINE":
-            bad = [o.name for o in chosen if not ((o.type == "MESH" and len(o.data.edges)) or
-                                                  (o.type == "CURVE" and len(o.data.splines)))]
-            if bad:
-                self.report({"ERROR"}, f"A line target needs a mesh with an edge or a curve: {', '.join(bad)} is neither")
+            bad = [o for o in chosen if not ((o.type == "MESH" and len(o.data.edges)) or
+                                             (o.type == "CURVE" and len(o.data.splines)))]
+            if len(bad) == 2 and len(chosen) == 2:           # two objects: the line from one to the other
+                first = context.active_object if context.active_object in bad else bad[0]
+                second = bad[1] if first is bad[0] else bad[0]
+                chosen, pairs = [first], {first.name: second}
+            elif bad:
+                self.report({"ERROR"}, "A line target needs a mesh with an edge or a curve, or two objects selected "
+                            f"(the line between them): {', '.join(o.name for o in bad)} is neither")
                 return {"CANCELLED"}
         if self.kind == "CIRCLE":
             bad = [o.name for o in chosen if o.type != "MESH" or len(o.data.vertices) < 3]
@@ -47,6 +53,8 @@ class EYE_SERVO_OT_target_add(bpy.types.Operator):
             target = settings.targets.add()
             target.kind = self.kind
             target.object = obj
+            if obj.name in pairs:
+                target.second_object = pairs[obj.name]
         settings.active_target = len(settings.targets) - 1
         self.report({"INFO"}, f"Added {len(chosen)} {self.kind.lower()} target(s)")
         return {"FINISHED"}

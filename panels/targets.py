@@ -41,6 +41,8 @@ class EYE_SERVO_PT_targets(EyeServoPanel, bpy.types.Panel):
         row = col.row(align=True)
         row.prop(target, "object")
         row.operator("eye_servo.pick_object", icon="EYEDROPPER", text="")
+        if target.kind == "LINE":
+            col.prop(target, "second_object")
         on_line = target.kind in ("POINT", "SPHERE_CENTRE") and target.relation == "ON_LINE"
         if target.kind in ("POINT", "SPHERE_CENTRE"):
             col.prop(target, "relation")

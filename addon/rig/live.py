@@ -54,7 +54,8 @@ def settings_signature(armature):
     targets' settings once, ``RigSession.freeze_targets``)."""
     s = armature.eye_servo
     targets = tuple((t.kind, t.object.name if t.object else "", t.enabled, t.weight, tuple(t.desired), t.radius,
-                     t.desired_radius, tuple(t.desired_corners)) for t in s.targets)
+                     t.desired_radius, tuple(t.desired_corners), t.relation, tuple(t.desired_line), tuple(t.desired_lines),
+                     tuple(t.desired_ellipse), t.second_object.name if t.second_object else "") for t in s.targets)
     return (s.camera.name if s.camera else "", s.root_bone, s.eye_bone, s.gain, s.limit_method, s.rho, s.rho1,
             s.feedforward, s.use_root_translation, s.body_weight, s.eye_weight, s.body_speed, s.eye_speed,
             s.walk_speed, targets, s.approach, s.behavior.enabled, s.behavior.threshold,

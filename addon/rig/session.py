@@ -313,8 +313,9 @@ class RigSession:
             return reason
         chain_bones = set(self.chain.bones)
         for target in self.settings.targets:
-            if target.enabled and _depends_on(target.object, self.armature, chain_bones):
-                return f"target '{target.object.name}' moves with the chain"
+            for obj in (target.object, getattr(target, "second_object", None)):
+                if target.enabled and obj is not None and _depends_on(obj, self.armature, chain_bones):
+                    return f"target '{obj.name}' moves with the chain"
         if _depends_on(self.chain.camera.parent, self.armature, set()):
             return "the eye camera's parent depends on the chain"
         for camera in self.chain.cameras:

@@ -110,6 +110,7 @@ class TargetReader:
 
     def __init__(self, settings, intrinsics, spheres):
         self.entries = []                   # (target's object, local points or None, primitive without points)
+        self.seconds = {}                   # entry index -> the second object of a line between two objects
         for index, target in enumerate(settings.targets):
             if not target.enabled or target.weight <= 0.0:
                 continue
@@ -141,7 +142,13 @@ class TargetReader:
                 local = _mesh_corners(obj, label)
                 desired = intrinsics.normalized_from_view_fraction(np.array(target.desired_corners).reshape(4, 2))
             elif target.kind == "LINE":
-                local = _line_points(obj, label)
+                second = getattr(target, "second_object", None)
+                if second is not None:
+                    if second == obj:
+                        raise RigError(f"{label}: a line between two objects needs two different objects")
+                    self.seconds[len(self.entries)] = second
+                else:
+                    local = _line_points(obj, label)
                 desired = np.array([foot_of_centre(feature)])
             elif target.kind == "CIRCLE":
                 local = _circle_points(obj, label)
@@ -172,7 +179,7 @@ class TargetReader:
 
     @property
     def objects(self):
-        return [obj for obj, _, _ in self.entries]
+        return [obj for obj, _, _ in self.entries] + list(self.seconds.values())
 
     def at(self, world_of):
         """The targets as world-space primitives, each object's world matrix given by ``world_of``."""
@@ -184,17 +191,25 @@ class TargetReader:
         return self.along(one_frame)[0]
 
     def _index_of(self, obj):
-        return next(template.index for o, _, template in self.entries if o == obj)
+        for entry, (o, _, template) in enumerate(self.entries):
+            if o == obj or self.seconds.get(entry) == obj:
+                return template.index
+        return -1
 
     def along(self, worlds_of):
         """``at`` for every frame of a range at once: ``worlds_of(obj)`` gives an object's world matrices
         over the range (frames, 4, 4; ``Trajectory.worlds``); a list of the frames' primitives, the same
         as ``at`` gives frame by frame (a bake whose targets move by their own F-Curves reads them once)."""
         columns = []
-        for obj, local, template in self.entries:
+        for entry, (obj, local, template) in enumerate(self.entries):
             worlds = np.asarray(worlds_of(obj), dtype=float)
             rotation, origin = worlds[:, :3, :3], worlds[:, :3, 3]
             points = origin[:, None, :] if local is None else local @ rotation.transpose(0, 2, 1) + origin[:, None, :]
+            second = self.seconds.get(entry)
+            if second is not None:                     # a line from this object's origin to the other's
+                points = np.stack((origin, np.asarray(worlds_of(second), dtype=float)[:, :3, 3]), axis=1)
+                if float(np.linalg.norm(points[:, 1] - points[:, 0], axis=1).min()) < 1e-9:
+                    raise RigError(f"{template.label}: the line's two objects are at the same place")
             check_position(points, template.label)
             radii = np.full(len(worlds), template.radius)
             if template.kind in ("CIRCLE", "CYLINDER") and template.radius == 0.0:     # from the third point
@@ -367,9 +382,14 @@ def _vertices(obj):
 
 
 def _line_points(obj, label):
-    """Two points (object coordinates) of a line target: a mesh's first edge, or a curve's first two points."""
+    """Two points (object coordinates) of a line target: a mesh's selected edge when some but not all of
+    its edges are selected (the first of them), else its first edge; or a curve's first two points."""
     if obj.type == "MESH" and len(obj.data.edges):
-        a, b = obj.data.edges[0].vertices
+        edges = obj.data.edges
+        selected = np.zeros(len(edges), dtype=bool)
+        edges.foreach_get("select", selected)
+        chosen = int(np.argmax(selected)) if 0 < selected.sum() < len(edges) else 0
+        a, b = edges[chosen].vertices
         co = _vertices(obj)
         points = np.array([co[a], co[b]])
     elif obj.type == "CURVE" and len(obj.data.splines):

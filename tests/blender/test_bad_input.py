@@ -1,6 +1,7 @@
 """Bad input: each case is refused with a clear message and changes nothing."""
 
 import bpy
+import numpy as np
 import pytest
 
 from addon.rig.keys import channel_key_state
@@ -221,3 +222,47 @@ def test_the_new_kinds_refuse_what_they_cannot_see_in_plain_words(empty_scene):
             bpy.ops.eye_servo.bake(frame_start=1, frame_end=5)
         assert [tuple(b.rotation_quaternion) + tuple(b.rotation_euler) for b in armature.pose.bones] == pose
         target.desired_line, target.desired_ellipse = (0.2, 0.5, 0.8, 0.5), (0.1, 0.05, 0.0)
+
+
+def test_a_line_is_a_mesh_s_selected_edge_or_the_line_between_two_selected_objects(empty_scene):
+    """Issue 14's LINE: a mesh with some of its edges selected gives the first selected edge (else its
+    first edge); Add Target with two objects that have no edge selected makes one line between them."""
+    from rigs import rig_with_ball
+    from addon.rig.session import RigSession
+    from addon.rig.targets import SphereCache, TargetReader, evaluated_world
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    mesh = bpy.data.meshes.new("Ladder")
+    mesh.from_pydata([(0, -2, 1.5), (0.3, -2, 1.5), (0, -2, 1.8), (0.3, -2, 1.9)], [(0, 1), (2, 3)], [])
+    for edge, chosen in zip(mesh.edges, (False, True)):
+        edge.select = chosen
+    ladder = bpy.data.objects.new("Ladder", mesh)
+    scene.collection.objects.link(ladder)
+    target = armature.eye_servo.targets[0]
+    target.kind, target.object = "LINE", ladder
+    session = RigSession(armature, scene)
+    points = TargetReader(armature.eye_servo, session.intrinsics, SphereCache()).at(
+        evaluated_world(bpy.context.evaluated_depsgraph_get()))[0].points
+    np.testing.assert_allclose(points, [(0, -2, 1.8), (0.3, -2, 1.9)], atol=1e-6)       # the selected edge
+    for edge in mesh.edges:
+        edge.select = True
+    points = TargetReader(armature.eye_servo, session.intrinsics, SphereCache()).at(
+        evaluated_world(bpy.context.evaluated_depsgraph_get()))[0].points
+    np.testing.assert_allclose(points, [(0, -2, 1.5), (0.3, -2, 1.5)], atol=1e-6)       # all selected: the first
+    a, b = bpy.data.objects.new("A", None), bpy.data.objects.new("B", None)
+    for empty, where in ((a, (-0.2, -2, 1.6)), (b, (0.4, -2.2, 1.7))):
+        scene.collection.objects.link(empty)
+        empty.location = where
+    for obj in scene.objects:
+        obj.select_set(False)
+    a.select_set(True)
+    b.select_set(True)
+    bpy.context.view_layer.objects.active = armature
+    count = len(armature.eye_servo.targets)
+    assert bpy.ops.eye_servo.target_add(kind="LINE") == {"FINISHED"}
+    assert len(armature.eye_servo.targets) == count + 1
+    line = armature.eye_servo.targets[count]
+    assert {line.object.name, line.second_object.name} == {"A", "B"}
+    a.select_set(False)
+    with pytest.raises(RuntimeError, match="two objects selected"):
+        bpy.ops.eye_servo.target_add(kind="LINE")                                    # one empty alone

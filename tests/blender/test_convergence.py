@@ -46,6 +46,7 @@ KINDS = {
     "cylinder": ("CYLINDER",),
     "point_on_line": ("POINT_ON_LINE",),
     "line_and_point": ("LINE", "POINT"),
+    "line_between": ("LINE_BETWEEN",),
 }
 
 
@@ -131,6 +132,13 @@ def _place_targets(scene, camera, kinds):
         here = Matrix.Translation(where) @ facing
         if kind == "LINE":                                   # a slanted edge across the view
             obj = _mesh_of(scene, f"Edge{index}", _edge, here)
+        elif kind == "LINE_BETWEEN":                         # the line from one empty to another
+            obj = bpy.data.objects.new(f"From{index}", None)
+            other = bpy.data.objects.new(f"To{index}", None)
+            for empty, offset in ((obj, Vector((-0.3, -0.1, 0.05))), (other, Vector((0.35, 0.2, -0.1)))):
+                scene.collection.objects.link(empty)
+                empty.location = here @ offset
+            obj["line_to"] = other.name
         elif kind == "CIRCLE":                               # a plate, turned a little away from the eye
             obj = _mesh_of(scene, f"Plate{index}", lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, radius=0.25, segments=24),
                            here @ Matrix.Rotation(0.5, 4, "Y") @ Matrix.Rotation(0.3, 4, "X"))
@@ -236,6 +244,8 @@ def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
         target.object = obj
         if kind == "POINT_ON_LINE":
             target.kind, target.relation = "POINT", "ON_LINE"
+        elif kind == "LINE_BETWEEN":
+            target.kind, target.second_object = "LINE", bpy.data.objects[obj["line_to"]]
         else:
             target.kind = kind
     _desired_from_the_goal(armature, scene)
