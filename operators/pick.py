@@ -260,8 +260,7 @@ class EYE_SERVO_OT_pick_desired(bpy.types.Operator):
             self.dragging = False
             values = _line_points(target)
             a, b = values[2 * self.corner - 2:2 * self.corner], values[2 * self.corner:2 * self.corner + 2]
-            if abs(a[0] - b[0]) + abs(a[1] - b[1]) < 1e-4:
-                self.corner -= 1                                # one point twice: pick the second again
+            if abs(a[0] - b[0]) + abs(a[1] - b[1]) < 1e-4:    # one point twice: the second is picked again
                 self.report({"WARNING"}, "The line's two points are the same: click its second point elsewhere")
             else:
                 self.corner += 1

@@ -389,9 +389,11 @@ class RigSession:
         return [chain_jacobian(self.chain, state, armature_world, matrices, world, locations, scales, eye)
                 for eye, world in enumerate(evaluated_cameras(self.chain, depsgraph))]
 
-    def _seen(self, primitives, views, with_readings):
-        """Per eye: the ``TaskReading`` of ``primitives`` from that eye (its out-of-view set kept)."""
-        return [tasks_for_camera(primitives, R_wc, origin, intrinsics, with_readings and eye == 0, wide=wide)
+    def _seen(self, primitives, views, with_readings, update_wide=True):
+        """Per eye: the ``TaskReading`` of ``primitives`` from that eye (its out-of-view set kept up to
+        date unless ``update_wide`` is False: a measure)."""
+        return [tasks_for_camera(primitives, R_wc, origin, intrinsics, with_readings and eye == 0, wide=wide,
+                                 update_wide=update_wide)
                 for eye, ((_, R_wc, origin), intrinsics, wide) in enumerate(zip(views, self.eye_intrinsics, self.wides))]
 
     def _reported(self, readings):
@@ -402,7 +404,7 @@ class RigSession:
                 tuple(side + label for side, r in zip(self.sides, readings) for label in r.task.labels))
 
     def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None,
-             primitives=None, measure_after=False):
+             primitives=None, measure_after=False, measuring=False):
         """One servo step from ``state`` at the scene's current (evaluated) frame.
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
@@ -416,7 +418,8 @@ class RigSession:
         are placed from the depsgraph's evaluated matrices.
         ``measure_after``: measure the error with the new state (``StepOutcome.after``; without
         ``use_model`` the new pose is written and the depsgraph updated) and correct the step's
-        second-order drift by it (``servo/corrector.py``).
+        second-order drift by it (``servo/corrector.py``). ``measuring`` (with ``dt`` 0): a measure
+        that leaves the out-of-view sets as they are.
         """
         views = self._views(state, depsgraph, use_model)
         J, R_wc, origin = views[0]
@@ -431,7 +434,7 @@ class RigSession:
                 self.reset_motion()
             if not primitives:
                 return self._rest_step(state, dt, rest_q)
-        readings = self._seen(primitives, views, with_readings)
+        readings = self._seen(primitives, views, with_readings, update_wide=not measuring)
         reading = readings[0]
         reported, labels = self._reported(readings)
         if dt <= 0.0:
@@ -491,7 +494,8 @@ class RigSession:
             measure = self._measurer(depsgraph, use_model, primitives)
             after = measure(new_state)
             if task_rows is not None:
-                result, new_state, after = self._corrected(task_rows, result, state, new_state, after, measure, dt, weights)
+                result, new_state, after = self._corrected(task_rows, result, state, new_state, after, measure, dt, weights,
+                                                           writes_pose=not use_model)
         return StepOutcome(new_state, reported, labels, reading.targets, result, primitives, after)
 
     def _measurer(self, depsgraph, use_model, primitives):
@@ -500,17 +504,23 @@ class RigSession:
         if use_model:
             return lambda state: self.measure_with_model(state, primitives)
 
+        chosen = {p.index for p in primitives}
+
         def through_blender(state):
             state.write()
             depsgraph.update()
-            return self.step(state, depsgraph, 0.0).error
+            reader = self.reader or TargetReader(self.settings, self.intrinsics, self.spheres)
+            placed = [p for p in reader.at(evaluated_world(depsgraph)) if p.index in chosen]   # (those servoed on)
+            return self.step(state, depsgraph, 0.0, primitives=placed, measuring=True).error
         return through_blender
 
-    def _corrected(self, task_rows, result, state, new_state, after, measure, dt, weights):
+    def _corrected(self, task_rows, result, state, new_state, after, measure, dt, weights, writes_pose=False):
         """(result, state, error after) of the step, its second-order drift corrected when it is more
         than ``corrector.DRIFT_SHARE`` of the error (``servo/corrector.py``), if that brings the error
         after it down."""
         error, H = task_rows
+        if after.size != error.size:
+            return result, new_state, after
         residual = large_drift(error, H, result.velocity, dt, after)
         if residual is None:
             return result, new_state, after
@@ -522,6 +532,8 @@ class RigSession:
         corrected.q = q + corrected_result.velocity * dt
         measured = measure(corrected)
         if float(measured @ measured) >= float(after @ after):
+            if writes_pose:                     # through Blender: the pose it shows is the step's again
+                measure(new_state)
             return result, new_state, after
         return corrected_result, corrected, measured
 

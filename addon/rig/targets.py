@@ -236,6 +236,9 @@ def read_targets(settings, intrinsics, depsgraph, spheres):
 #: the gap between the two angles keeps it from flipping from frame to frame
 OUT_OF_SIGHT, BACK_IN_SIGHT = 80.0, 60.0
 WIDE_KINDS = ("POINT", "SPHERE_CENTRE", "SPHERE")
+#: the kinds whose image behind the eye is a mirror of one in front (a line's, a circle's, a
+#: cylinder's): refused when the circle's centre is behind it, or both of the line's or the axis's ends
+BEHIND_REFUSED = ("LINE", "CIRCLE", "CYLINDER")
 
 
 def off_sight(seen):
@@ -254,6 +257,12 @@ def _out_of_view(p, seen, with_interaction):
     else:
         error, interaction = equidistant_value(seen[0]) - desired, None
     labels = ("x", "y")
+    if p.relation == "ON_LINE":            # one row, as in view: how far round to the line's middle
+        size = float(np.sqrt(error @ error))
+        if interaction is not None:
+            interaction = (error / size if size > 0.0 else np.zeros(2)) @ interaction
+            interaction = interaction[None, :]
+        return Task(np.array([size]), interaction, ("distance",))
     if p.kind == "SPHERE":
         error = np.append(error, 0.0)
         labels = ("x", "y", "radius")
@@ -284,6 +293,9 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
                     wide.discard(p.index)
             elif angle > OUT_OF_SIGHT:
                 wide.add(p.index)
+        if p.kind in BEHIND_REFUSED and not (seen[0, 2] > 0.0 if p.kind == "CIRCLE" else (seen[:2, 2] > 0.0).any()):
+            raise RigError(f"{p.label} is behind the eye: turn the character toward it first (only points and "
+                           "spheres are turned round to from behind)")
         try:
             if wide is not None and p.index in wide:
                 task = _out_of_view(p, seen, with_interaction)

@@ -401,3 +401,56 @@ def test_a_bake_too_short_for_its_gain_finishes_and_says_the_error_left(empty_sc
     armature.eye_servo.gain = 6.0                       # the same scene, converged: nothing to say
     assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=60) == {"FINISHED"}
     assert armature.eye_servo.status == "" and armature.eye_servo.error_norm < 0.01
+
+
+@pytest.mark.parametrize("exact", [False, True])
+def test_passive_perception_bakes_on_both_paths_with_the_drift_correction(empty_scene, exact):
+    """The drift correction measures what the step servoed on: with passive perception that is the
+    target it chose, on the own kinematics and through Blender's depsgraph alike (review: the
+    depsgraph path measured every target and the correction's arrays did not match)."""
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(__file__))), "sample_scenes"))
+    from sample_scenes import scenarios
+    from addon.sample.humanoid import add_ball as sample_ball
+    tracking = scenarios.build_tracking(False)
+    armature, settings = tracking.armature, tracking.armature.eye_servo
+    second = settings.targets.add()
+    second.kind, second.object = "POINT", sample_ball(tracking.scene, "Ball2", (-0.3, -1.6, 1.5), 0.1)
+    settings.behavior.enabled = True
+    job = Bake(tracking.scene, armature, 41, 60, bpy.context.evaluated_depsgraph_get, exact=exact)
+    assert job.use_model is not exact
+    while not job.done:
+        job.advance()
+    job.finish()
+    assert len(job.errors) == 20 and all(np.isfinite(e).all() for e in job.errors)
+
+
+def test_a_point_kept_on_a_line_keeps_one_row_out_of_view_and_the_new_kinds_behind_are_refused(empty_scene):
+    """An On a Line target behind the eye turns the chain round with one row, as in view (the bake's
+    rows never change); a circle, a line or a pole behind the eye is refused, saying so (their image
+    would be a mirror of one in front)."""
+    scene, armature = build("humanoid", KINDS["point_on_line"], binding=False)
+    camera = armature.eye_servo.camera
+    target = armature.eye_servo.targets[0]
+    target.object.location = camera.matrix_world @ Vector((0.3, 0.1, 2.5))          # behind the eye
+    target.desired_line = (0.2, 0.5, 0.8, 0.55)
+    original = session_module.servo_step
+    try:
+        norms, _ = bake(scene, armature, _NoPatch())
+    finally:
+        session_module.servo_step = original
+    assert norms[0] > 1.0 and norms[-1] < 0.05 * norms[0], (norms[0], norms[-1])      # turned round to it
+    import bmesh
+    for kind, maker in (("CIRCLE", lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, radius=0.2, segments=12)),
+                        ("LINE", _edge)):
+        obj = _mesh_of(scene, f"Behind{kind}", maker, camera.matrix_world @ Matrix.Translation((0.0, 0.0, 2.0)))
+        target.kind, target.object, target.relation = kind, obj, "AT"
+        with pytest.raises(RuntimeError, match="is behind the eye"):
+            bpy.ops.eye_servo.bake(frame_start=1, frame_end=5)
+
+
+class _NoPatch:
+    """``bake``'s monkeypatch, when the step need not be recorded."""
+
+    def setattr(self, obj, name, value):
+        setattr(obj, name, value)

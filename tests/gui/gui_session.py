@@ -23,6 +23,7 @@ detail``; the result file (JSON) lists them. A watchdog thread ends Blender if i
 import argparse
 import importlib
 import json
+import math
 import os
 import subprocess
 import sys
@@ -484,6 +485,53 @@ def session(args, results):
                   f"at {np.round(middle, 1).tolist()}: pixel {pixel}")
             region_3d.view_perspective = "PERSP"
     target.relation, target.desired = "AT", saved_desired
+    yield 0.2
+
+    # 4c. An ellipse (a CIRCLE target on a plate): press at its centre, drag out the long semi-axis.
+    saved = (target.kind, target.object, tuple(target.desired_ellipse))
+    plate = bpy.data.objects.new("Plate", bpy.data.meshes.new("Plate"))
+    plate.data.from_pydata([(0.2 * math.cos(a), 0.0, 1.6 + 0.2 * math.sin(a)) for a in np.linspace(0, 6.28, 16, endpoint=False)],
+                           [], [tuple(range(16))])
+    scene.collection.objects.link(plate)
+    plate.location = (0.0, -2.0, 0.0)
+    target.kind, target.object = "CIRCLE", plate
+    target.desired_ellipse = (0.1, 0.05, 0.0)
+    yield 0.3
+    button = yield from find_button(operator_button("bpy.ops.eye_servo.pick_desired("))
+    if check("ellipse pick: Pick in Eye View button found", button is not None, button):
+        yield from click(*button)
+        through = yield from wait_until(lambda: view.looks_through(space, scene, camera), 3.0)
+        yield 0.3
+        rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
+        if check("ellipse pick: the viewport looks through the eye", through and rectangle is not None, rectangle):
+            left, bottom, right, top = map(float, rectangle)
+            width, height = right - left, top - bottom
+            centre, reach = (0.45, 0.55), (0.6, 0.65)
+            cx, cy = region.x + int(round(left + centre[0] * width)), region.y + int(round(bottom + centre[1] * height))
+            rx, ry = region.x + int(round(left + reach[0] * width)), region.y + int(round(bottom + reach[1] * height))
+            move(cx, cy)
+            yield 0.1
+            window().event_simulate("LEFTMOUSE", "PRESS", x=cx, y=cy)
+            yield 0.05
+            move((cx + rx) // 2, (cy + ry) // 2)
+            yield 0.05
+            move(rx, ry)
+            yield 0.1
+            window().event_simulate("LEFTMOUSE", "RELEASE", x=rx, y=ry)
+            done = yield from wait_until(lambda: not view.looks_through(space, scene, camera), 3.0)
+            dx, dy = (rx - cx), (ry - cy)                                  # pixels, y up
+            major, minor, angle = target.desired_ellipse
+            centre_px = np.abs(np.array(target.desired) - centre) * np.array([width, height])
+            results.info["ellipse pick"] = {"desired": list(target.desired), "ellipse": [major, minor, angle]}
+            check("ellipse pick: ended and restored the view", done, f"perspective {region_3d.view_perspective}")
+            check("ellipse pick: the centre matches the press within 1 px", np.all(centre_px <= 1.0), centre_px.round(3).tolist())
+            check("ellipse pick: the long semi-axis is the drag (length within 1 px, angle within 1 degree), "
+                  "the short one keeps its share", abs(major * width - math.hypot(dx, dy)) <= 1.0
+                  and abs(math.degrees(angle - math.atan2(dy, dx))) <= 1.0 and abs(minor / major - 0.5) < 1e-6,
+                  f"ellipse {round(major, 4), round(minor, 4), round(math.degrees(angle), 2)}, drag {dx, dy} px")
+    target.kind, target.object, target.desired_ellipse = saved
+    target.desired = saved_desired
+    bpy.data.objects.remove(plate)
     yield 0.2
 
     # 5. Bake from the panel's button (the modal bake, progress in the status bar). Over 6000

@@ -53,7 +53,7 @@ def test_a_disc_and_a_pole_are_fitted_from_their_vertices():
     centre, normal, radius = fit_circle(np.vstack((rim, [(1.0, 2.0, 3.0)])))
     np.testing.assert_allclose(centre, (1.0, 2.0, 3.0), atol=0.02)
     assert abs(normal @ tilt[:, 2]) == pytest.approx(1.0)
-    assert radius == pytest.approx(0.3 * 24 / 25, rel=1e-6)                 # the disc's middle vertex counts
+    assert radius == pytest.approx(0.3, rel=1e-6)                            # the rim, not the middle vertex
     pole = np.vstack([np.column_stack((0.05 * np.cos(angles), 0.05 * np.sin(angles), np.full(24, z))) for z in (-0.6, 0.6)])
     point, axis, radius, half = fit_cylinder(pole @ tilt.T)
     assert abs(axis @ tilt[:, 2]) == pytest.approx(1.0) and radius == pytest.approx(0.05) and half == pytest.approx(0.6)
