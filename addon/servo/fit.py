@@ -41,10 +41,12 @@ def fit_cylinder(points):
     radius = float(across.max())
     half = 0.5 * float(along.max() - along.min())
     outer = across[across > 0.5 * radius]                   # the surface (not the caps' centres)
-    if radius <= 1e-9 or half <= radius or len(outer) < 0.5 * len(across) or float(outer.std()) > ROUNDNESS * radius:
+    if radius <= 1e-9 or half < LONGER * radius or len(outer) < 0.5 * len(across) or float(outer.std()) > ROUNDNESS * radius:
         raise ServoError("the mesh is not a cylinder (a pole: longer than it is wide, its vertices round its axis)")
     return centre, axis, radius, half
 
 
 #: a cylinder's vertices lie this close to one distance from its axis (their spread over their mean)
 ROUNDNESS = 0.25
+#: a cylinder's half-length is at least this many radii (a pole, not a drum; a sphere's axis is any)
+LONGER = 1.5
