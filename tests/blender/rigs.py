@@ -82,3 +82,33 @@ def rig_with_ball(scene, ball_location=(0.35, -1.5, 1.9), kind="POINT"):
     scene.frame_start, scene.frame_end = 1, 60
     scene.render.fps = 30
     return armature, camera, ball
+
+
+def add_plate(scene, name="Plate", radius=0.2, segments=16):
+    """A flat disc mesh (bmesh's circle with its cap), radius ``radius``, in its XY plane."""
+    mesh = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    bmesh.ops.create_circle(bm, cap_ends=True, radius=radius, segments=segments)
+    bm.to_mesh(mesh)
+    bm.free()
+    plate = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(plate)
+    return plate
+
+
+def each_joint_moved(state, h, measure):
+    """Per DoF i of ``state``'s chain: (measure with q_i - h, measure with q_i + h), each pose written
+    and the view layer updated first (a central difference through Blender's own evaluation)."""
+    pairs = []
+    for i in range(state.chain.size):
+        values = []
+        for sign in (-1, 1):
+            moved = state.copy()
+            q = moved.q
+            q[i] += sign * h
+            moved.q = q
+            moved.write()
+            bpy.context.view_layer.update()
+            values.append(measure(moved))
+        pairs.append(values)
+    return pairs

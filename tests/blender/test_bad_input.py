@@ -186,8 +186,7 @@ def test_float_noise_in_the_scales_of_a_long_chain_is_not_an_uneven_scale(empty_
 def test_the_new_kinds_refuse_what_they_cannot_see_in_plain_words(empty_scene):
     """Issue 14's targets: an empty as a line, a sphere as a circle or as a pole, a desired line of two
     equal points, an ellipse with no size: refused, naming the target and saying why; nothing changes."""
-    import bmesh
-    from rigs import rig_with_ball
+    from rigs import add_plate, rig_with_ball
     from addon.rig.errors import RigError
     from addon.rig.session import RigSession
     scene = empty_scene
@@ -201,13 +200,7 @@ def test_the_new_kinds_refuse_what_they_cannot_see_in_plain_words(empty_scene):
              (empty, "CYLINDER", {}, "or have a Radius"),
              (ball, "POINT", {"relation": "ON_LINE", "desired_line": (0.3, 0.3, 0.3, 0.3)}, "the same point"),
              (ball, "SPHERE_CENTRE", {"relation": "ON_LINE", "desired_line": (0.5, 0.5, 0.5, 0.5)}, "the same point")]
-    bm = bmesh.new()
-    bmesh.ops.create_circle(bm, cap_ends=True, radius=0.2, segments=16)
-    plate_mesh = bpy.data.meshes.new("Plate")
-    bm.to_mesh(plate_mesh)
-    bm.free()
-    plate = bpy.data.objects.new("Plate", plate_mesh)
-    scene.collection.objects.link(plate)
+    plate = add_plate(scene)
     cases.append((plate, "CIRCLE", {"desired_ellipse": (0.0, 0.05, 0.0)}, "two positive semi-axes"))
     pose = [tuple(b.rotation_quaternion) + tuple(b.rotation_euler) for b in armature.pose.bones]
     for obj, kind, values, message in cases:

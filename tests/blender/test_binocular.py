@@ -17,6 +17,7 @@ from addon.rig.keys import fcurves_of
 from addon.rig.kinematics import ChainModel, camera_frame, chain_jacobian
 from addon.rig.pose import ChainState
 from addon.rig.session import evaluated_cameras, evaluated_chain
+from rigs import each_joint_moved
 from sample_scenes.gaze_shift import TWO_EYED, measure, measure_behind, measure_vergence
 
 
@@ -77,16 +78,8 @@ def test_each_eye_cameras_jacobian_matches_blender(empty_scene, rigify):
         np.testing.assert_allclose(R_model, R_wc, atol=1e-5)           # the own kinematics see it as Blender does
         np.testing.assert_allclose(origin_model, origin, atol=1e-5)
         np.testing.assert_allclose(J_model, J, atol=1e-4)
-        for i in range(chain.size):
-            worlds = []
-            for sign in (-1, 1):
-                moved = state.copy()
-                q = moved.q
-                q[i] += sign * h
-                moved.q = q
-                moved.write()
-                bpy.context.view_layer.update()
-                worlds.append(evaluated_cameras(chain, bpy.context.evaluated_depsgraph_get())[eye])
+        moved = each_joint_moved(state, h, lambda s: evaluated_cameras(chain, bpy.context.evaluated_depsgraph_get())[eye])
+        for i, worlds in enumerate(moved):
             np.testing.assert_allclose(J[:, i], _twist(worlds[0], worlds[1], 2 * h, centre), atol=2e-3,
                                        err_msg=f"eye {eye}, joint {chain.labels()[i]}")
         state.write()

@@ -10,6 +10,7 @@ import pytest
 from addon.rig.kinematics import chain_jacobian
 from addon.rig.session import RigSession, evaluated_chain
 from addon.rig.targets import SphereCache, TargetReader, evaluated_world, tasks_for_camera
+from rigs import each_joint_moved
 from test_convergence import build
 
 
@@ -32,15 +33,7 @@ def test_each_rows_image_motion_matches_blender(rig, kinds):
     H = task.interaction @ J
     assert np.abs(H).max() > 0.1                         # the joints do move this image
     h = 1e-2                                             # Blender evaluates in float32
-    for i in range(chain.size):
-        errors = []
-        for sign in (-1, 1):
-            moved = state.copy()
-            q = moved.q
-            q[i] += sign * h
-            moved.q = q
-            moved.write()
-            bpy.context.view_layer.update()
-            errors.append(session.step(moved, bpy.context.evaluated_depsgraph_get(), 0.0).error)
+    moved = each_joint_moved(state, h, lambda s: session.step(s, bpy.context.evaluated_depsgraph_get(), 0.0).error)
+    for i, errors in enumerate(moved):
         np.testing.assert_allclose(H[:, i], (errors[1] - errors[0]) / (2 * h), rtol=1e-2, atol=1e-3,
                                    err_msg=f"{kinds}: joint {chain.labels()[i]}, rows {task.labels}")

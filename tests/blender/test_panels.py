@@ -172,7 +172,7 @@ def test_overlay_draws_lines_a_point_on_a_line_and_ellipses(empty_scene):
     line (the line, the point), a circle's desired and current outlines, where Blender sees them."""
     from bpy_extras.object_utils import world_to_camera_view
     from eye_servo.panels.overlay import overlay_geometry
-    import bmesh
+    from rigs import add_plate
     scene = empty_scene
     armature, camera, ball = rig_with_ball(scene)
     settings = armature.eye_servo
@@ -182,13 +182,8 @@ def test_overlay_draws_lines_a_point_on_a_line_and_ellipses(empty_scene):
     mesh.from_pydata([(-0.3, -1.6, 1.7), (0.4, -1.7, 2.0)], [(0, 1)], [])
     edge = bpy.data.objects.new("Edge", mesh)
     scene.collection.objects.link(edge)
-    bm = bmesh.new()
-    bmesh.ops.create_circle(bm, cap_ends=True, radius=0.2, segments=16)
-    plate_mesh = bpy.data.meshes.new("Plate")
-    bm.to_mesh(plate_mesh)
-    bm.free()
-    plate = bpy.data.objects.new("Plate", plate_mesh)
-    scene.collection.objects.link(plate)
+    plate = add_plate(scene)
+    plate_mesh = plate.data
     plate.location = (-0.2, -2.0, 1.6)
     plate.rotation_euler = (1.4, 0.0, 0.0)
     for obj, kind in ((edge, "LINE"), (plate, "CIRCLE")):

@@ -12,7 +12,7 @@ from addon.rig.pose import ChainState
 from addon.rig.session import evaluated_chain
 from addon.rig.targets import intrinsics_of
 from addon.servo import project
-from rigs import add_test_rig
+from rigs import add_test_rig, each_joint_moved
 
 
 def twist_between(before, after, h, centre):
@@ -50,16 +50,8 @@ def test_jacobian_matches_blender_depsgraph(empty_scene, modes, translation, sca
     world, matrices, cam_world, locations, scales, _ = evaluated_chain(chain, depsgraph)
     J, _, _ = chain_jacobian(chain, state, world, matrices, cam_world, locations, scales)
     h = 1e-2           # Blender evaluates in float32: a larger step keeps rounding below 1e-5
-    for i in range(chain.size):
-        worlds = []
-        for sign in (-1, 1):
-            moved = state.copy()
-            q = moved.q
-            q[i] += sign * h
-            moved.q = q
-            moved.write()
-            bpy.context.view_layer.update()
-            worlds.append(np.array(camera.evaluated_get(bpy.context.evaluated_depsgraph_get()).matrix_world))
+    moved = each_joint_moved(state, h, lambda s: np.array(camera.evaluated_get(bpy.context.evaluated_depsgraph_get()).matrix_world))
+    for i, worlds in enumerate(moved):
         numeric = twist_between(worlds[0], worlds[1], 2 * h, cam_world)
         column = J[:, i]
         error = np.max(np.abs(column - numeric)) / max(1.0, np.max(np.abs(numeric)))

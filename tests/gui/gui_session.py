@@ -440,50 +440,61 @@ def session(args, results):
               np.all(ray_px <= 1.0), f"ray {ray.round(4).tolist()}, error {ray_px.round(3).tolist()} px")
     region_3d.view_camera_zoom, region_3d.view_camera_offset = 0.0, (0.0, 0.0)
 
-    # 4b. A line (the ball On a Line): two clicks, the second held and dragged before its release.
-    saved_desired = tuple(target.desired)
-    target.relation = "ON_LINE"
-    yield 0.3
-    button = yield from find_button(operator_button("bpy.ops.eye_servo.pick_desired("))
-    if check("line pick: Pick in Eye View button found", button is not None, button):
+    def start_pick(name):
+        """A generator: the panel's Pick in Eye View pressed and the eye's view up; returns at(view
+        fraction) -> window pixels (``at.size``: the frame's width and height in pixels), or None."""
+        button = yield from find_button(operator_button("bpy.ops.eye_servo.pick_desired("))
+        if not check(f"{name}: Pick in Eye View button found", button is not None, button):
+            return None
         yield from click(*button)
         through = yield from wait_until(lambda: view.looks_through(space, scene, camera), 3.0)
         yield 0.3
         rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
-        if check("line pick: the viewport looks through the eye", through and rectangle is not None, rectangle):
-            left, bottom, right, top = map(float, rectangle)
-            width, height = right - left, top - bottom
+        if not check(f"{name}: the viewport looks through the eye", through and rectangle is not None, rectangle):
+            return None
+        left, bottom, right, top = map(float, rectangle)
 
-            def at(fraction):
-                return region.x + int(round(left + fraction[0] * width)), region.y + int(round(bottom + fraction[1] * height))
-            first, second, dragged = (0.2, 0.3), (0.7, 0.55), (0.78, 0.64)
-            yield from click(*at(first))                                       # the first point
-            move(*at(second))
-            yield 0.1
-            window().event_simulate("LEFTMOUSE", "PRESS", x=at(second)[0], y=at(second)[1])
-            yield 0.05
-            move(*at(dragged))                                                 # held: dragged on
-            yield 0.1
-            window().event_simulate("LEFTMOUSE", "RELEASE", x=at(dragged)[0], y=at(dragged)[1])
-            done = yield from wait_until(lambda: not view.looks_through(space, scene, camera), 3.0)
-            stored = np.array(target.desired_line).reshape(2, 2)
-            error_px = np.abs(stored - np.array([first, dragged])) * np.array([width, height])
-            results.info["line pick"] = {"stored": stored.round(5).tolist(), "error_px": error_px.round(3).tolist()}
-            check("line pick: ended and restored the view", done, f"perspective {region_3d.view_perspective}")
-            check("line pick: the line's two points match the click and the drag's end within 1 px",
-                  np.all(error_px <= 1.0), f"stored {stored.round(4).tolist()}, error {error_px.round(3).tolist()} px")
-            # the overlay draws it: red at the line's middle in the eye's view
-            space.use_local_camera, space.camera = True, camera
-            region_3d.view_perspective = "CAMERA"
-            area.tag_redraw()
-            yield 0.3
-            rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
-            shot = screenshot(os.path.join(args.out, "line_overlay.png"))
-            middle = viewport.region_from_fraction(stored.mean(axis=0), rectangle)
-            red, pixel = colour_on(load_rgb(shot), region.x + middle[0], region.y + middle[1], DESIRED_RGB)
-            check("line pick: the overlay draws the desired line in red", red,
-                  f"at {np.round(middle, 1).tolist()}: pixel {pixel}")
-            region_3d.view_perspective = "PERSP"
+        def at(fraction):
+            return (region.x + int(round(left + fraction[0] * (right - left))),
+                    region.y + int(round(bottom + fraction[1] * (top - bottom))))
+        at.size = (right - left, top - bottom)
+        return at
+
+    # 4b. A line (the ball On a Line): two clicks, the second held and dragged before its release.
+    saved_desired = tuple(target.desired)
+    target.relation = "ON_LINE"
+    yield 0.3
+    at = yield from start_pick("line pick")
+    if at is not None:
+        width, height = at.size
+        first, second, dragged = (0.2, 0.3), (0.7, 0.55), (0.78, 0.64)
+        yield from click(*at(first))                                       # the first point
+        move(*at(second))
+        yield 0.1
+        window().event_simulate("LEFTMOUSE", "PRESS", x=at(second)[0], y=at(second)[1])
+        yield 0.05
+        move(*at(dragged))                                                 # held: dragged on
+        yield 0.1
+        window().event_simulate("LEFTMOUSE", "RELEASE", x=at(dragged)[0], y=at(dragged)[1])
+        done = yield from wait_until(lambda: not view.looks_through(space, scene, camera), 3.0)
+        stored = np.array(target.desired_line).reshape(2, 2)
+        error_px = np.abs(stored - np.array([first, dragged])) * np.array([width, height])
+        results.info["line pick"] = {"stored": stored.round(5).tolist(), "error_px": error_px.round(3).tolist()}
+        check("line pick: ended and restored the view", done, f"perspective {region_3d.view_perspective}")
+        check("line pick: the line's two points match the click and the drag's end within 1 px",
+              np.all(error_px <= 1.0), f"stored {stored.round(4).tolist()}, error {error_px.round(3).tolist()} px")
+        # the overlay draws it: red at the line's middle in the eye's view
+        space.use_local_camera, space.camera = True, camera
+        region_3d.view_perspective = "CAMERA"
+        area.tag_redraw()
+        yield 0.3
+        rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
+        shot = screenshot(os.path.join(args.out, "line_overlay.png"))
+        middle = viewport.region_from_fraction(stored.mean(axis=0), rectangle)
+        red, pixel = colour_on(load_rgb(shot), region.x + middle[0], region.y + middle[1], DESIRED_RGB)
+        check("line pick: the overlay draws the desired line in red", red,
+              f"at {np.round(middle, 1).tolist()}: pixel {pixel}")
+        region_3d.view_perspective = "PERSP"
     target.relation, target.desired = "AT", saved_desired
     yield 0.2
 
@@ -497,38 +508,31 @@ def session(args, results):
     target.kind, target.object = "CIRCLE", plate
     target.desired_ellipse = (0.1, 0.05, 0.0)
     yield 0.3
-    button = yield from find_button(operator_button("bpy.ops.eye_servo.pick_desired("))
-    if check("ellipse pick: Pick in Eye View button found", button is not None, button):
-        yield from click(*button)
-        through = yield from wait_until(lambda: view.looks_through(space, scene, camera), 3.0)
-        yield 0.3
-        rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
-        if check("ellipse pick: the viewport looks through the eye", through and rectangle is not None, rectangle):
-            left, bottom, right, top = map(float, rectangle)
-            width, height = right - left, top - bottom
-            centre, reach = (0.45, 0.55), (0.6, 0.65)
-            cx, cy = region.x + int(round(left + centre[0] * width)), region.y + int(round(bottom + centre[1] * height))
-            rx, ry = region.x + int(round(left + reach[0] * width)), region.y + int(round(bottom + reach[1] * height))
-            move(cx, cy)
-            yield 0.1
-            window().event_simulate("LEFTMOUSE", "PRESS", x=cx, y=cy)
-            yield 0.05
-            move((cx + rx) // 2, (cy + ry) // 2)
-            yield 0.05
-            move(rx, ry)
-            yield 0.1
-            window().event_simulate("LEFTMOUSE", "RELEASE", x=rx, y=ry)
-            done = yield from wait_until(lambda: not view.looks_through(space, scene, camera), 3.0)
-            dx, dy = (rx - cx), (ry - cy)                                  # pixels, y up
-            major, minor, angle = target.desired_ellipse
-            centre_px = np.abs(np.array(target.desired) - centre) * np.array([width, height])
-            results.info["ellipse pick"] = {"desired": list(target.desired), "ellipse": [major, minor, angle]}
-            check("ellipse pick: ended and restored the view", done, f"perspective {region_3d.view_perspective}")
-            check("ellipse pick: the centre matches the press within 1 px", np.all(centre_px <= 1.0), centre_px.round(3).tolist())
-            check("ellipse pick: the long semi-axis is the drag (length within 1 px, angle within 1 degree), "
-                  "the short one keeps its share", abs(major * width - math.hypot(dx, dy)) <= 1.0
-                  and abs(math.degrees(angle - math.atan2(dy, dx))) <= 1.0 and abs(minor / major - 0.5) < 1e-6,
-                  f"ellipse {round(major, 4), round(minor, 4), round(math.degrees(angle), 2)}, drag {dx, dy} px")
+    at = yield from start_pick("ellipse pick")
+    if at is not None:
+        width, height = at.size
+        centre, reach = (0.45, 0.55), (0.6, 0.65)
+        (cx, cy), (rx, ry) = at(centre), at(reach)
+        move(cx, cy)
+        yield 0.1
+        window().event_simulate("LEFTMOUSE", "PRESS", x=cx, y=cy)
+        yield 0.05
+        move((cx + rx) // 2, (cy + ry) // 2)
+        yield 0.05
+        move(rx, ry)
+        yield 0.1
+        window().event_simulate("LEFTMOUSE", "RELEASE", x=rx, y=ry)
+        done = yield from wait_until(lambda: not view.looks_through(space, scene, camera), 3.0)
+        dx, dy = (rx - cx), (ry - cy)                                  # pixels, y up
+        major, minor, angle = target.desired_ellipse
+        centre_px = np.abs(np.array(target.desired) - centre) * np.array([width, height])
+        results.info["ellipse pick"] = {"desired": list(target.desired), "ellipse": [major, minor, angle]}
+        check("ellipse pick: ended and restored the view", done, f"perspective {region_3d.view_perspective}")
+        check("ellipse pick: the centre matches the press within 1 px", np.all(centre_px <= 1.0), centre_px.round(3).tolist())
+        check("ellipse pick: the long semi-axis is the drag (length within 1 px, angle within 1 degree), "
+              "the short one keeps its share", abs(major * width - math.hypot(dx, dy)) <= 1.0
+              and abs(math.degrees(angle - math.atan2(dy, dx))) <= 1.0 and abs(minor / major - 0.5) < 1e-6,
+              f"ellipse {round(major, 4), round(minor, 4), round(math.degrees(angle), 2)}, drag {dx, dy} px")
     target.kind, target.object, target.desired_ellipse = saved
     target.desired = saved_desired
     bpy.data.objects.remove(plate)
