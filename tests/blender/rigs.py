@@ -58,14 +58,22 @@ def add_test_rig(scene, modes=("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), name="
     return armature, camera
 
 
-def add_ball(scene, location, name="Ball"):
+def mesh_object(scene, name, build, matrix=None):
+    """A mesh object made by ``build(bm)`` on a new bmesh, linked to ``scene`` (at ``matrix``)."""
     mesh = bpy.data.meshes.new(name)
     bm = bmesh.new()
-    bmesh.ops.create_uvsphere(bm, u_segments=16, v_segments=8, radius=0.1)
+    build(bm)
     bm.to_mesh(mesh)
     bm.free()
-    ball = bpy.data.objects.new(name, mesh)
-    scene.collection.objects.link(ball)
+    obj = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(obj)
+    if matrix is not None:
+        obj.matrix_world = matrix
+    return obj
+
+
+def add_ball(scene, location, name="Ball"):
+    ball = mesh_object(scene, name, lambda bm: bmesh.ops.create_uvsphere(bm, u_segments=16, v_segments=8, radius=0.1))
     ball.location = location
     return ball
 
@@ -86,14 +94,7 @@ def rig_with_ball(scene, ball_location=(0.35, -1.5, 1.9), kind="POINT"):
 
 def add_plate(scene, name="Plate", radius=0.2, segments=16):
     """A flat disc mesh (bmesh's circle with its cap), radius ``radius``, in its XY plane."""
-    mesh = bpy.data.meshes.new(name)
-    bm = bmesh.new()
-    bmesh.ops.create_circle(bm, cap_ends=True, radius=radius, segments=segments)
-    bm.to_mesh(mesh)
-    bm.free()
-    plate = bpy.data.objects.new(name, mesh)
-    scene.collection.objects.link(plate)
-    return plate
+    return mesh_object(scene, name, lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, radius=radius, segments=segments))
 
 
 def each_joint_moved(state, h, measure):

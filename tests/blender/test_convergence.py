@@ -27,7 +27,7 @@ from addon.rig.bake import Bake
 from addon.rig.session import RigSession
 from addon.rig.targets import SphereCache, TargetReader
 from addon.servo.image_shapes import ellipse_axes
-from rigs import add_ball
+from rigs import add_ball, mesh_object
 
 CLIP = "/usr/share/assimp/models/BVH/01_01.bvh"
 GAIN, FPS, FRAMES = 5.0, 24, 70
@@ -107,19 +107,6 @@ def _edge(bm):
     bm.edges.new((bm.verts.new((-0.35, -0.12, 0.1)), bm.verts.new((0.35, 0.18, -0.1))))
 
 
-def _mesh_of(scene, name, build, matrix):
-    import bmesh
-    bm = bmesh.new()
-    build(bm)
-    mesh = bpy.data.meshes.new(name)
-    bm.to_mesh(mesh)
-    bm.free()
-    obj = bpy.data.objects.new(name, mesh)
-    scene.collection.objects.link(obj)
-    obj.matrix_world = matrix
-    return obj
-
-
 def _place_targets(scene, camera, kinds):
     """Objects in front of the eye as it is now, one per kind, spread over the view."""
     import bmesh
@@ -131,7 +118,7 @@ def _place_targets(scene, camera, kinds):
         where = _in_front(camera, x, y, depth)
         here = Matrix.Translation(where) @ facing
         if kind == "LINE":                                   # a slanted edge across the view
-            obj = _mesh_of(scene, f"Edge{index}", _edge, here)
+            obj = mesh_object(scene, f"Edge{index}", _edge, here)
         elif kind == "LINE_BETWEEN":                         # the line from one empty to another
             obj = bpy.data.objects.new(f"From{index}", None)
             other = bpy.data.objects.new(f"To{index}", None)
@@ -140,10 +127,10 @@ def _place_targets(scene, camera, kinds):
                 empty.location = here @ offset
             obj["line_to"] = other.name
         elif kind == "CIRCLE":                               # a plate, turned a little away from the eye
-            obj = _mesh_of(scene, f"Plate{index}", lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, radius=0.25, segments=24),
+            obj = mesh_object(scene, f"Plate{index}", lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, radius=0.25, segments=24),
                            here @ Matrix.Rotation(0.5, 4, "Y") @ Matrix.Rotation(0.3, 4, "X"))
         elif kind == "CYLINDER":                             # a pole, leaning a little
-            obj = _mesh_of(scene, f"Pole{index}", lambda bm: bmesh.ops.create_cone(bm, cap_ends=True, radius1=0.08, radius2=0.08,
+            obj = mesh_object(scene, f"Pole{index}", lambda bm: bmesh.ops.create_cone(bm, cap_ends=True, radius1=0.08, radius2=0.08,
                                                                                    depth=1.2, segments=16),
                            here @ Matrix.Rotation(-1.45, 4, "X") @ Matrix.Rotation(0.2, 4, "Y"))
         elif kind in ("SPHERE", "SPHERE_CENTRE"):
@@ -443,7 +430,7 @@ def test_a_point_kept_on_a_line_keeps_one_row_out_of_view_and_the_new_kinds_behi
     import bmesh
     for kind, maker in (("CIRCLE", lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, radius=0.2, segments=12)),
                         ("LINE", _edge)):
-        obj = _mesh_of(scene, f"Behind{kind}", maker, camera.matrix_world @ Matrix.Translation((0.0, 0.0, 2.0)))
+        obj = mesh_object(scene, f"Behind{kind}", maker, camera.matrix_world @ Matrix.Translation((0.0, 0.0, 2.0)))
         target.kind, target.object, target.relation = kind, obj, "AT"
         with pytest.raises(RuntimeError, match="is behind the eye"):
             bpy.ops.eye_servo.bake(frame_start=1, frame_end=5)
