@@ -90,7 +90,8 @@ def _ball_loop(scene):
     follow.keyframe_insert("offset_factor", frame=FRAMES[0])
     follow.offset_factor = 1.0
     follow.keyframe_insert("offset_factor", frame=FRAMES[1])
-    for fcurve in ball.animation_data.action.fcurves if hasattr(ball.animation_data.action, "fcurves") else ():
+    from sample_scenes.scenarios import addon_module
+    for fcurve in addon_module("rig.keys").fcurves_of(ball):            # once round at an even pace
         for key in fcurve.keyframe_points:
             key.interpolation = "LINEAR"
     return ball
@@ -170,15 +171,10 @@ def _outline_tilts(reading_lines):
 
 def _outlines_now(armature, scene):
     """The pole's two outlines as the eye sees them now (``TargetReading.current``, view fractions)."""
-    session_module = importlib_session()
-    session = session_module.RigSession(armature, scene)
+    from sample_scenes.scenarios import addon_module
+    session = addon_module("rig.session").RigSession(armature, scene)
     outcome = session.step(session.read_state(), bpy.context.evaluated_depsgraph_get(), 0.0, with_readings=True)
     return outcome.readings[0].current.reshape(2, 2, 2), outcome
-
-
-def importlib_session():
-    from sample_scenes.scenarios import addon_module
-    return addon_module("rig.session")
 
 
 def run_pole(out):

@@ -29,18 +29,16 @@ def drift(error, H, velocity, dt, after):
     return after - error - (H @ velocity) * dt
 
 
-def large_drift(error, H, velocity, dt, after):
-    """r when it is more than DRIFT_SHARE of the error before the step plus DRIFT_FLOOR, else None
-    (arrays of floats; the few numpy calls a bake makes every frame)."""
-    r = after - error - (H @ velocity) * dt
-    bound = DRIFT_SHARE * math.sqrt(float(error @ error)) + DRIFT_FLOOR
-    return r if float(r @ r) > bound * bound else None
-
-
 def needs_correction(error, residual):
     """Whether the drift ``residual`` is more than DRIFT_SHARE of the error before the step plus DRIFT_FLOOR."""
-    size = float(np.sqrt(np.dot(error, error)))
-    return float(np.sqrt(np.dot(residual, residual))) > DRIFT_SHARE * size + DRIFT_FLOOR
+    bound = DRIFT_SHARE * math.sqrt(float(error @ error)) + DRIFT_FLOOR
+    return float(residual @ residual) > bound * bound
+
+
+def large_drift(error, H, velocity, dt, after):
+    """The drift r when it ``needs_correction``, else None (arrays of floats; a bake's every frame)."""
+    r = drift(error, H, velocity, dt, after)
+    return r if needs_correction(error, r) else None
 
 
 def corrected_velocity(H, residual, velocity, dt, lower, upper, scale=None):
