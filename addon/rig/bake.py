@@ -122,19 +122,24 @@ class Bake:
         if self.frame_reason:
             return
         trajectory, self.frame_reason = Trajectory.build(self.session.reader.objects, self.frames, depsgraph)
+        # the chain's root (and the trajectory, if any) against Blender's own evaluation at two frames
+        root_reason, trajectory_reason = self._disagreement(trajectory)
+        if root_reason:
+            self.frame_reason = root_reason
+            return
+        self.session.static_root = True        # the root's frame is read once, even when the frame changes
         if trajectory is None:
             return
-        self.frame_reason = self._disagreement(trajectory)
-        if self.frame_reason is None:
+        self.frame_reason = trajectory_reason
+        if trajectory_reason is None:
             self.trajectory = trajectory
-            self.session.static_root = True
             self.placed = self.session.reader.along(trajectory.worlds)     # the targets at every frame, read once
 
     def _disagreement(self, trajectory):
-        """Blender's own evaluation at the range's middle and last frames against the trajectory, the
-        root's frame and the eye camera's offset at the current frame: the last guard against a motion
-        the rules of ``trajectory.unsupported`` and ``RigSession.root_motion`` do not foresee.
-        None when they agree, else what differs."""
+        """Blender's own evaluation at the range's middle and last frames against the root's frame and the
+        eye camera's offset at the current frame, and against the trajectory (None: none): the last guard
+        against a motion the rules of ``trajectory.unsupported`` and ``RigSession.root_motion`` do not
+        foresee. (why the root moves, why the trajectory is wrong): each None when they agree."""
         scene, chain = self.scene, self.session.chain
 
         def frame_of_chain():
@@ -154,19 +159,23 @@ class Bake:
 
         start = frame_of_chain()
         frame_now = scene.frame_current
+        moved = None
         try:
             for frame in sorted({self.frames[len(self.frames) // 2], self.frames[-1]} - {frame_now}):
                 scene.frame_set(frame)
+                if differs(start, frame_of_chain()):
+                    return f"the chain's root or the eye camera moves with the frame (at frame {frame})", None
+                if trajectory is None or moved is not None:
+                    continue
                 depsgraph = self.depsgraph_of()
                 for obj in self.session.reader.objects:
                     if differs(trajectory.world(obj, frame), np.array(obj.evaluated_get(depsgraph).matrix_world)):
-                        return f"'{obj.name}' moves otherwise than its F-Curves say (at frame {frame})"
-                if differs(start, frame_of_chain()):
-                    return f"the chain's root or the eye camera moves with the frame (at frame {frame})"
+                        moved = f"'{obj.name}' moves otherwise than its F-Curves say (at frame {frame})"
+                        break
         finally:
             scene.frame_set(frame_now)
             self._set_frame = frame_now
-        return None
+        return None, moved
 
     @property
     def use_model(self):
@@ -296,7 +305,14 @@ class Bake:
         perception looks from target to target by design: always OK."""
         if self.perception is not None:
             return convergence.OK, ""
-        return convergence.verdict([float(np.linalg.norm(e)) for e in self.errors])
+        return convergence.verdict(self._error_norms())
+
+    def _error_norms(self):
+        """The image error's norm at every baked frame (one numpy call when, as the labels check
+        ensures, every frame has the same rows)."""
+        if len({e.size for e in self.errors}) == 1:
+            return np.sqrt(np.einsum("ij,ij->i", *(np.array(self.errors),) * 2)).tolist()
+        return [float(np.linalg.norm(e)) for e in self.errors]
 
     def finish(self):
         """Write the keys of the whole range and go back to the frame the bake started from."""

@@ -16,6 +16,8 @@ re-evaluate the armature every frame. It is exact for the usual bone settings; `
 says when it is not (inherit options, a scene that depends on the chain's pose).
 """
 
+import math
+
 import numpy as np
 from mathutils import Euler, Matrix, Vector
 
@@ -209,15 +211,21 @@ class ChainModel:
         self._offsets = [Matrix(offset.tolist()) for offset in self.camera_offsets]
         self._locations = [Vector(v) for v in self.locations]
         self._scale_vectors = [Vector(v) for v in self.scales]
-        self._plan = []                 # per DoF: (bone, stage of its Euler angle or -1, location axis or -1)
-        for dof in self.chain.dofs:
+        # per bone with DoFs, in the order they first appear: its DoFs' (stage of the Euler angle or -1,
+        # location axis or -1); and the permutation that puts the columns made bone by bone in DoF order
+        plan, made = {}, []
+        for index, dof in enumerate(self.chain.dofs):
             order = self.chain.orders[dof.bone]
-            if dof.kind == "ROTATION":
-                self._plan.append((dof.bone, order.index("XYZ"[dof.axis]), -1))
-            else:
-                self._plan.append((dof.bone, -1, dof.axis))
+            entry = (order.index("XYZ"[dof.axis]), -1) if dof.kind == "ROTATION" else (-1, dof.axis)
+            plan.setdefault(dof.bone, []).append(entry)
+            made.append((dof.bone, index))
+        self._bone_plan = [(bone, entries, any(stage >= 0 for stage, _ in entries)) for bone, entries in plan.items()]
+        made_order = [index for _, index in sorted(made, key=lambda pair: list(plan).index(pair[0]))]
+        self._columns_order = None if made_order == list(range(len(made))) else np.argsort(made_order)
         # each bone's order letters with the indices of its angles
-        self._orders = [(*order, _LETTER[order[1]], _LETTER[order[2]]) for order in self.chain.orders]
+        # each bone's axes first, second, third (indices) and +1 when the order is a cyclic one of XYZ, -1 otherwise
+        self._orders = [(*(_LETTER[letter] for letter in order), 1.0 if order in ("XYZ", "YZX", "ZXY") else -1.0)
+                        for order in self.chain.orders]
 
     def _forward(self, state):
         """``_forward_values`` for ``state`` (its root location only when the root translates)."""
@@ -276,25 +284,29 @@ class ChainModel:
         matrices, frames, eulers, cameras = self._forward(state)
         _, _, _, origin, to_camera = cameras[eye]
         world = self._world
-        linear_world = self._world_linear
         handedness = 1.0 if to_camera.determinant() >= 0.0 else -1.0     # w is an axial vector
-        columns = []
-        bone_axes, levers = {}, {}
-        for bone, stage, location_axis in self._plan:
-            if stage >= 0:
-                axes = bone_axes.get(bone)
-                if axes is None:
-                    frame = linear_world @ frames[bone].to_3x3()
-                    axes = bone_axes[bone] = self._euler_axes(frame, eulers[bone], bone)
-                    if frame.determinant() < 0.0:     # a mirrored frame: a positive angle turns the other way
-                        axes = bone_axes[bone] = tuple(-a for a in axes)
-                    levers[bone] = origin - world @ matrices[bone].translation
-                axis = axes[stage]
-                columns.append((*(to_camera @ axis.cross(levers[bone])), *(to_camera @ axis * handedness)))
-            else:   # a unit of location moves the root's head along P's (scaled) axis
-                axis = (linear_world @ frames[0].to_3x3()).col[location_axis]
-                columns.append((*(to_camera @ axis), 0.0, 0.0, 0.0))
-        J = np.array(columns).T
+        to_camera_world = to_camera @ self._world_linear
+        # bone by bone, in the camera frame: R (a x l) = det(R) (R a x R l) for the rotation R to the camera
+        values = []
+        extend = values.extend
+        for bone, entries, rotates in self._bone_plan:
+            frame = to_camera_world @ frames[bone].to_3x3()
+            if rotates:
+                axes = self._euler_axes(frame, eulers[bone], bone)
+                if frame.determinant() * handedness < 0.0:     # a mirrored frame: a positive angle turns the other way
+                    axes = tuple(-a for a in axes)
+                lever = to_camera @ (origin - world @ matrices[bone].translation)
+            for stage, location_axis in entries:
+                if stage >= 0:
+                    axis = axes[stage] * handedness
+                    extend(axis.cross(lever))
+                    extend(axis)
+                else:   # a unit of location moves the root's head along P's (scaled) axis
+                    extend((to_camera_world @ frames[0].to_3x3()).col[location_axis])
+                    extend(_NO_TURN)
+        J = np.array(values).reshape(-1, 6).T
+        if self._columns_order is not None:
+            J = J[:, self._columns_order]
         if self._moves is not None:
             J = J * self._moves[eye]
         return J, np.array(to_camera).T, np.array(origin), None
@@ -302,13 +314,18 @@ class ChainModel:
     def _euler_axes(self, frame, euler, bone):
         """Unit axes of ``bone``'s Euler angles of stages first, second, third (R = R3 R2 R1) in the
         frame whose rotation from the bone's P is ``frame``: the third's is its own axis, the
-        second's turned by R3, the first's by R3 R2."""
-        first, second, third, second_index, third_index = self._orders[bone]
-        outer = Matrix.Rotation(euler[third_index], 3, third)
-        middle = outer @ Matrix.Rotation(euler[second_index], 3, second)
-        return ((frame @ (middle @ _UNIT[first])).normalized(), (frame @ (outer @ _UNIT[second])).normalized(),
-                (frame @ _UNIT[third]).normalized())
+        second's turned by R3, the first's by R3 R2. In closed form from the frame's columns F: for a
+        cyclic order (a, b, c), R3 e_b = cos t3 e_b - sin t3 e_a and R3 R2 e_a = cos t2 (cos t3 e_a +
+        sin t3 e_b) - sin t2 e_c (the other orders: the signs of the sines flipped)."""
+        a, b, c, sign = self._orders[bone]
+        columns = frame.col
+        along_a, along_b, along_c = columns[a], columns[b], columns[c]
+        t2, t3 = euler[b], euler[c]
+        c2, s2, c3, s3 = math.cos(t2), math.sin(t2), math.cos(t3), math.sin(t3)
+        first = along_a * (c2 * c3) + along_b * (sign * c2 * s3) - along_c * (sign * s2)
+        second = along_b * c3 - along_a * (sign * s3)
+        return first.normalized(), second.normalized(), along_c.normalized()
 
 
 _LETTER = {"X": 0, "Y": 1, "Z": 2}
-_UNIT = {"X": Vector((1.0, 0.0, 0.0)), "Y": Vector((0.0, 1.0, 0.0)), "Z": Vector((0.0, 0.0, 1.0))}
+_NO_TURN = (0.0, 0.0, 0.0)

@@ -65,8 +65,8 @@ def channel_values(rotation, mode, previous=None):
 
 
 def euler_quaternions(angles, order, prior=None):
-    """Quaternions (F, 4) of Euler angles (F, 3) in ``order``, each in the hemisphere of the one before
-    (the first: of ``prior``): ``quaternions.of_euler``."""
+    """Quaternions (F, ..., 4) of Euler angles (F, ..., 3) in ``order``, each in the hemisphere of the one
+    before (the first: of ``prior``): ``quaternions.of_euler``."""
     return quaternions.of_euler(angles, order, prior)
 
 
@@ -79,6 +79,15 @@ def channel_table(chain, eulers, locations, prior):
     frame by frame, computed for the whole range at once where the mode allows it.
     """
     eulers = np.asarray(eulers, dtype=float)
+    quaternion_values = {}
+    by_order = {}                                         # the quaternion bones of each Euler order: one pass each
+    for index, (mode, order) in enumerate(zip(chain.rotation_modes, chain.orders)):
+        if mode == "QUATERNION" and mode != order:
+            by_order.setdefault(order, []).append(index)
+    for order, bones in by_order.items():
+        priors = np.array([prior[index][1] for index in bones], dtype=float)
+        values = euler_quaternions(eulers[:, bones, :], order, priors)
+        quaternion_values.update((index, values[:, k]) for k, index in enumerate(bones))
     paths, columns = [], []
     for index, name in enumerate(chain.bones):
         mode, order = chain.rotation_modes[index], chain.orders[index]
@@ -86,8 +95,8 @@ def channel_table(chain, eulers, locations, prior):
         before = prior[index][1]
         if mode == order:
             values = angles
-        elif mode == "QUATERNION":
-            values = euler_quaternions(angles, order, np.array(before))
+        elif index in quaternion_values:
+            values = quaternion_values[index]
         else:                                             # axis-angle or another Euler order: one by one
             rows, previous = [], before
             for row in angles:

@@ -171,10 +171,10 @@ def _with_torsion(error, H, velocity, R_wc, J):
     tau = torsion(R_wc)
     if tau is None:
         return error, H, velocity
-    error = np.append(error, min(max(tau, -TORSION_STEP), TORSION_STEP))    # a large roll: undone over frames
-    H = np.vstack((H, J[5]))                      # TORSION_ROW @ J: d tau / dt = w_z
+    error = np.concatenate((error, (min(max(tau, -TORSION_STEP), TORSION_STEP),)))   # a large roll: undone over frames
+    H = np.concatenate((H, J[5:6]))               # TORSION_ROW @ J: d tau / dt = w_z
     if velocity is not None:
-        velocity = np.append(velocity, 0.0)
+        velocity = np.concatenate((velocity, (0.0,)))
     return error, H, velocity
 
 

@@ -14,14 +14,14 @@ from typing import List, NamedTuple
 
 import numpy as np
 
-from ..servo import (Intrinsics, ServoError, circle_to_ellipse, cylinder_to_lines, line_to_line, point_to_line,
-                     point_to_point, polygon_to_polygon, project, sphere_to_circle, sphere_to_point, stack_tasks)
+from ..servo import Intrinsics, ServoError, circle_to_ellipse, cylinder_to_lines, line_to_line, point_to_line, project
 from ..servo.features.cylinder import cylinder_limbs
 from ..servo.fit import fit_circle, fit_cylinder
 from ..servo.image_shapes import ellipse_moments, ellipse_points, foot_of_centre, line_through
 from ..servo.features.equidistant import (conditioned, equidistant_feature, equidistant_of_image_point,
                                           equidistant_value)
-from ..servo.tasks import Task
+from ..servo.tasks import (Task, point_to_point_rows, polygon_to_polygon_rows, rows_of, sphere_to_circle_rows,
+                           sphere_to_point_rows)
 from .errors import RigError
 from .numbers import check_position
 
@@ -182,13 +182,33 @@ class TargetReader:
         return [obj for obj, _, _ in self.entries] + list(self.seconds.values())
 
     def at(self, world_of):
-        """The targets as world-space primitives, each object's world matrix given by ``world_of``."""
-        def one_frame(obj):
+        """The targets as world-space primitives, each object's world matrix given by ``world_of``
+        (``along`` for one frame, without its arrays over frames: a live rig or a bake that changes
+        frame reads its targets every frame)."""
+        def world(obj):
             try:
-                return np.asarray(world_of(obj), dtype=float)[None]
+                return np.asarray(world_of(obj), dtype=float)
             except ReferenceError:
                 raise RigError(f"target {self._index_of(obj) + 1}'s object was deleted") from None
-        return self.along(one_frame)[0]
+        placed = []
+        for entry, (obj, local, template) in enumerate(self.entries):
+            matrix = world(obj)
+            rotation, origin = matrix[:3, :3], matrix[:3, 3]
+            second = self.seconds.get(entry)
+            if second is not None:                     # a line from this object's origin to the other's
+                points = np.stack((origin, world(second)[:3, 3]))
+                if float(np.linalg.norm(points[1] - points[0])) < 1e-9:
+                    raise RigError(f"{template.label}: the line's two objects are at the same place")
+            else:
+                points = origin[None, :] if local is None else local @ rotation.T + origin
+            check_position(points, template.label)
+            radius = template.radius
+            if template.kind in ("CIRCLE", "CYLINDER") and radius == 0.0:      # from the third point
+                radius = float(np.linalg.norm(points[2] - points[0]))
+            elif local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
+                radius = radius * float(np.linalg.norm(rotation, axis=0).max())
+            placed.append(template._replace(points=points, radius=radius))
+        return placed
 
     def _index_of(self, obj):
         for entry, (o, _, template) in enumerate(self.entries):
@@ -282,8 +302,7 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
     turns it round instead of being refused), kept up to date here unless ``update_wide`` is False
     (a measure); None: every target by its perspective features.
     """
-    tasks, readings, rows = [], [], []
-    row = 0
+    errors, interactions, labels, readings, rows = [], [], (), [], []
     for p in primitives:
         seen = (p.points - camera_origin) @ camera_rotation
         if wide is not None and p.kind in WIDE_KINDS and update_wide:
@@ -298,34 +317,42 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
                            "spheres are turned round to from behind)")
         try:
             if wide is not None and p.index in wide:
-                task = _out_of_view(p, seen, with_interaction)
+                task = rows_of(_out_of_view(p, seen, with_interaction))
             elif p.relation == "ON_LINE":
-                task = point_to_line(seen[0], p.feature)
+                task = rows_of(point_to_line(seen[0], p.feature))
             elif p.kind == "LINE":
-                task = line_to_line(seen[0], seen[1] - seen[0], p.feature)
+                task = rows_of(line_to_line(seen[0], seen[1] - seen[0], p.feature))
             elif p.kind == "CIRCLE":
-                task = circle_to_ellipse(seen[0], seen[1] - seen[0], p.radius, p.feature)
+                task = rows_of(circle_to_ellipse(seen[0], seen[1] - seen[0], p.radius, p.feature))
             elif p.kind == "CYLINDER":
-                task = cylinder_to_lines(seen[0], seen[1] - seen[0], p.radius, p.feature)
+                task = rows_of(cylinder_to_lines(seen[0], seen[1] - seen[0], p.radius, p.feature))
             elif p.kind == "POINT":
-                task = point_to_point(seen[0], p.desired[0], with_interaction)
+                task = point_to_point_rows(seen[0].tolist(), p.desired[0].tolist(), with_interaction)
             elif p.kind == "SPHERE":
-                task = sphere_to_circle(seen[0], p.radius, p.desired[0], p.desired_size, "RADIUS", with_interaction)
+                task = sphere_to_circle_rows(seen[0].tolist(), p.radius, p.desired[0].tolist(), p.desired_size,
+                                             "RADIUS", with_interaction)
             elif p.kind == "SPHERE_CENTRE":
-                task = sphere_to_point(seen[0], p.radius, p.desired[0], with_interaction)
+                task = sphere_to_point_rows(seen[0].tolist(), p.radius, p.desired[0].tolist(), with_interaction)
             else:
-                task = polygon_to_polygon(seen, p.desired, with_interaction)
+                task = polygon_to_polygon_rows(seen.tolist(), p.desired.ravel().tolist(), with_interaction)
         except ServoError as exc:
             raise RigError(f"{p.label}: {exc}") from None
-        size = task.error.size
+        error, interaction = task.error, task.interaction
+        if p.weight != 1.0:                        # each target's rows scaled by its weight (eq. 13)
+            error = [p.weight * v for v in error]
+            if interaction is not None:
+                interaction = [p.weight * v for v in interaction]
+        start = len(errors)
+        rows.append(slice(start, start + len(error)))
         if with_readings:
-            readings.append(_reading(p, seen, task, slice(row, row + size), intrinsics, wide is not None and p.index in wide))
-        tasks.append(task)
-        rows.append(slice(row, row + size))
-        row += size
-    if len(tasks) == 1 and primitives[0].weight == 1.0:
-        return TaskReading(tasks[0], readings, rows)
-    return TaskReading(stack_tasks(tasks, [p.weight for p in primitives]), readings, rows)
+            readings.append(_reading(p, seen, Task(np.array(error), None, task.labels), rows[-1], intrinsics,
+                                     wide is not None and p.index in wide))
+        errors += error
+        if interaction is not None:
+            interactions += interaction
+        labels += task.labels
+    interaction = np.array(interactions).reshape(-1, 6) if with_interaction else None
+    return TaskReading(Task(np.array(errors), interaction, labels), readings, rows)
 
 
 def _reading(p, seen, task, rows, intrinsics, out_of_view):

@@ -40,9 +40,9 @@ class TargetMotion:
         q = np.asarray(q, dtype=float)
         H = np.asarray(H, dtype=float)
         if self._features is not None and self._features.shape == features.shape and self._q.shape == q.shape:
-            camera_part = 0.5 * (self._H + H) @ (q - self._q)
-            raw = (features - self._features - camera_part) / dt
-            if self.estimate is None or self.estimate.shape != raw.shape:
+            camera_part = ((self._H + H) @ (q - self._q)) * 0.5
+            raw = (features - self._features - camera_part) * (1.0 / dt)
+            if self.estimate is None or self.estimate.shape != raw.shape or self.smoothing == 0.0:
                 self.estimate = raw
             else:
                 self.estimate = self.smoothing * self.estimate + (1.0 - self.smoothing) * raw

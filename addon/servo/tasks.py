@@ -14,10 +14,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import ServoError, finite_array
-from .features import (
-    Feature, circle_feature, cylinder_feature, line_feature, point_feature, points_feature, points_value,
-    sphere_feature, sphere_value, wrap_angle,
-)
+from .features import circle_feature, cylinder_feature, line_feature, point_feature, wrap_angle
+from .features.point import point_rows, points_rows, points_values
+from .features.sphere import checked_sphere, sphere_rows
 
 
 class Task(NamedTuple):
@@ -28,6 +27,31 @@ class Task(NamedTuple):
     labels: tuple
 
 
+class TaskRows(NamedTuple):
+    """A task in plain floats, the form ``rig.targets`` stacks for every target of every frame (one
+    array made for all of them): the error (k floats), the interaction matrix's rows flattened (6 k
+    floats; None for a measure) and one label per row. ``as_task`` makes it a ``Task``."""
+
+    error: list
+    interaction: list
+    labels: tuple
+
+
+def as_task(rows):
+    """The ``Task`` of ``TaskRows``."""
+    interaction = None if rows.interaction is None else np.array(rows.interaction).reshape(-1, 6)
+    return Task(np.array(rows.error), interaction, rows.labels)
+
+
+def rows_of(task):
+    """The ``TaskRows`` of a ``Task``."""
+    return TaskRows(task.error.tolist(), None if task.interaction is None else task.interaction.ravel().tolist(),
+                    task.labels)
+
+
+_XY = ("x", "y")
+
+
 def point_to_point(point, desired, with_interaction=True):
     """See the 3D ``point`` at the image point ``desired`` (x*, y*).
 
@@ -35,10 +59,17 @@ def point_to_point(point, desired, with_interaction=True):
     ``interaction`` None (what a bake keys after each step).
     """
     desired = finite_array(desired, "desired image point", (2,))
+    return as_task(point_to_point_rows(finite_array(point, "point", (3,)).tolist(), desired.tolist(), with_interaction))
+
+
+def point_to_point_rows(point, desired, with_interaction=True):
+    """``point_to_point`` in plain floats: ``point`` (X, Y, Z) and ``desired`` (x*, y*) checked finite."""
+    X, Y, Z = point
     if not with_interaction:
-        return Task(points_value(point) - desired, None, ("x", "y"))
-    f = point_feature(point)
-    return Task(f.value - desired, f.interaction, ("x", "y"))
+        x, y = points_values((point,))
+        return TaskRows([x - desired[0], y - desired[1]], None, _XY)
+    x, y, rows = point_rows(X, Y, Z)
+    return TaskRows([x - desired[0], y - desired[1]], rows, _XY)
 
 
 def point_to_line(point, desired_line):
@@ -77,27 +108,41 @@ def sphere_to_circle(centre, radius, desired_centre, desired_radius, size="AREA"
         raise ServoError(f"the desired apparent radius must be a number, got {desired_radius!r}") from None
     if not (desired_radius > 0.0 and math.isfinite(desired_radius)):
         raise ServoError(f"the desired apparent radius must be a positive number, got {desired_radius}")
+    X, Y, Z, radius = checked_sphere(centre, radius)
+    return as_task(sphere_to_circle_rows((X, Y, Z), radius, (desired_x, desired_y), desired_radius, size,
+                                         with_interaction))
+
+
+def sphere_to_circle_rows(centre, radius, desired_centre, desired_radius, size="AREA", with_interaction=True):
+    """``sphere_to_circle`` in plain floats: ``centre`` (X, Y, Z) and ``desired_centre`` (x*, y*) checked
+    finite; ``desired_radius`` is checked here."""
+    if not (desired_radius > 0.0 and math.isfinite(desired_radius)):
+        raise ServoError(f"the desired apparent radius must be a positive number, got {desired_radius}")
     if size == "AREA":
         form, desired_size, label = "CENTROID_AREA", math.pi * desired_radius ** 2, "area"
     elif size == "RADIUS":
         form, desired_size, label = "CENTROID_RADIUS", desired_radius, "radius"
     else:
         raise ServoError(f"sphere size must be one of {SPHERE_SIZES}, got {size!r}")
-    f = sphere_feature(centre, radius, form) if with_interaction else Feature(sphere_value(centre, radius, form), None)
-    value = f.value
-    value[0] -= desired_x                                   # the feature's own array: e = s - s*
-    value[1] -= desired_y
-    value[2] -= desired_size
-    return Task(value, f.interaction, ("x", "y", label))
+    X, Y, Z = centre
+    values, rows = sphere_rows(X, Y, Z, radius, form, with_interaction)
+    return TaskRows([values[0] - desired_centre[0], values[1] - desired_centre[1], values[2] - desired_size], rows,
+                    ("x", "y", label))
 
 
 def sphere_to_point(centre, radius, desired_centre, with_interaction=True):
     """See a sphere's outline centred on ``desired_centre`` (the size left free)."""
     desired_centre = finite_array(desired_centre, "desired centre", (2,))
-    if not with_interaction:
-        return Task(sphere_value(centre, radius, "CENTROID_AREA")[:2] - desired_centre, None, ("x", "y"))
-    f = sphere_feature(centre, radius, "CENTROID_AREA")
-    return Task(f.value[:2] - desired_centre, f.interaction[:2], ("x", "y"))
+    X, Y, Z, radius = checked_sphere(centre, radius)
+    return as_task(sphere_to_point_rows((X, Y, Z), radius, desired_centre.tolist(), with_interaction))
+
+
+def sphere_to_point_rows(centre, radius, desired_centre, with_interaction=True):
+    """``sphere_to_point`` in plain floats (as ``sphere_to_circle_rows``)."""
+    X, Y, Z = centre
+    values, rows = sphere_rows(X, Y, Z, radius, "CENTROID_AREA", with_interaction)
+    return TaskRows([values[0] - desired_centre[0], values[1] - desired_centre[1]],
+                    None if rows is None else rows[:12], _XY)
 
 
 def circle_to_ellipse(centre, normal, radius, desired_moments):
@@ -114,17 +159,22 @@ def polygon_to_polygon(corners, desired_corners, with_interaction=True):
     """
     corners = finite_array(corners, "polygon corners", (None, 3))
     desired_corners = finite_array(desired_corners, "desired corners", (len(corners), 2))
-    if len(corners) < 3:
-        raise ServoError(f"a polygon needs at least 3 corners, got {len(corners)}")
-    labels = _CORNER_LABELS.get(len(corners))
+    return as_task(polygon_to_polygon_rows(corners.tolist(), desired_corners.ravel().tolist(), with_interaction))
+
+
+def polygon_to_polygon_rows(corners, desired, with_interaction=True):
+    """``polygon_to_polygon`` in plain floats: ``corners`` N lists (X, Y, Z) and ``desired`` the 2 N
+    desired coordinates (x1*, y1*, x2*, ...), checked finite."""
+    count = len(corners)
+    if count < 3:
+        raise ServoError(f"a polygon needs at least 3 corners, got {count}")
+    labels = _CORNER_LABELS.get(count) or _corner_labels(count)
     if not with_interaction:                # (a measure: collinear corners still have an error)
-        return Task(points_value(corners) - desired_corners.ravel(), None, labels or _corner_labels(len(corners)))
-    if _collinear(corners) or _desired_collinear(desired_corners):
+        return TaskRows([v - d for v, d in zip(points_values(corners), desired)], None, labels)
+    if _collinear(corners) or _desired_collinear(desired):
         raise ServoError("the polygon's corners are collinear, so they do not fix the eye's pose")
-    f = points_feature(corners)
-    if labels is None:
-        labels = _corner_labels(len(corners))
-    return Task(f.value - desired_corners.ravel(), f.interaction, labels)
+    values, rows = points_rows(corners)
+    return TaskRows([v - d for v, d in zip(values, desired)], rows, labels)
 
 
 _CORNER_LABELS = {}
@@ -145,37 +195,39 @@ def cylinder_to_lines(point, direction, radius, desired_lines):
     return Task(error, f.interaction, ("rho1", "theta1", "rho2", "theta2"))
 
 
-_checked_desired = {}       # desired corners (bytes) -> collinear: a bake asks for the same ones every frame
+_checked_desired = {}       # desired corners (a tuple) -> collinear: a bake asks for the same ones every frame
 
 
-def _desired_collinear(points):
-    key = points.tobytes()
+def _desired_collinear(desired):
+    """Whether the desired image points (x1, y1, x2, y2, ...) lie on one line (cached)."""
+    key = tuple(desired)
     found = _checked_desired.get(key)
     if found is None:
         if len(_checked_desired) > 64:
             _checked_desired.clear()
-        found = _checked_desired[key] = _collinear(points)
+        found = _checked_desired[key] = _collinear([key[i:i + 2] for i in range(0, len(key), 2)])
     return found
 
 
-def _collinear(points):
-    """True when the points (N, 2 or 3) lie on one line: every one's distance from the line through
-    the first and the farthest from it is below 1e-9 of that length (or the points coincide).
+def _collinear(rows):
+    """True when the points (N lists of 2 or 3 floats) lie on one line: every one's distance from the line
+    through the first and the farthest from it is below 1e-9 of that length (or the points coincide).
 
     Plain Python on the few corners of a polygon (twice a frame in a bake; an SVD cost ten times more).
     """
-    rows = points.tolist()
-    origin = rows[0]
-    offsets = [[c - o for c, o in zip(row, origin)] for row in rows[1:]]
-    lengths = [sum(c * c for c in d) for d in offsets]
+    if len(rows[0]) == 2:
+        rows = [(x, y, 0.0) for x, y in rows]
+    ox, oy, oz = rows[0]
+    offsets = [(x - ox, y - oy, z - oz) for x, y, z in rows[1:]]
+    lengths = [dx * dx + dy * dy + dz * dz for dx, dy, dz in offsets]
     longest = max(lengths)
     if longest < 1e-24:
         return True
-    axis = offsets[lengths.index(longest)]
-    for d, length in zip(offsets, lengths):
-        along = sum(a * b for a, b in zip(d, axis))
-        across = length * longest - along * along           # |d|^2 |axis|^2 sin^2, >= 0 up to rounding
-        if across > 1e-18 * longest * longest:
+    ax, ay, az = offsets[lengths.index(longest)]
+    limit = 1e-18 * longest * longest
+    for (dx, dy, dz), length in zip(offsets, lengths):
+        along = dx * ax + dy * ay + dz * az
+        if length * longest - along * along > limit:       # |d|^2 |axis|^2 sin^2, >= 0 up to rounding
             return False
     return True
 

@@ -116,8 +116,13 @@ class Ellipse:
 
 def centroid_area_rows(area, xc, yc, sxx, sxy, syy, plane, radius_row=False):
     """The interaction rows of (xc, yc, a), in that order (3x6), from the ellipse's area, centroid
-    and second centred moments (covariance) on the plane 1/Z = A x + B y + C, in scalar arithmetic;
-    ``radius_row``: the third row for r = sqrt(a / pi) instead of a.
+    and second centred moments (covariance) on the plane 1/Z = A x + B y + C; ``radius_row``: the
+    third row for r = sqrt(a / pi) instead of a (``centroid_area_values``, as an array)."""
+    return np.array(centroid_area_values(area, xc, yc, sxx, sxy, syy, plane, radius_row)).reshape(3, 6)
+
+
+def centroid_area_values(area, xc, yc, sxx, sxy, syy, plane, radius_row=False):
+    """``centroid_area_rows`` flattened (18 floats), in scalar arithmetic.
 
     The rows m00, m10, m01 of ``Ellipse.features`` written out (they need the moments up to the
     second order only): the centroid and size forms of a sphere, every frame of a bake, without
@@ -134,13 +139,12 @@ def centroid_area_rows(area, xc, yc, sxx, sxy, syy, plane, radius_row=False):
     L01 = (-A * m01, -first - B * m01, 4.0 * (A * m11 + B * m02 + C * m01) - C * m01,
            4.0 * m02 + a, -4.0 * m11, -m10)
     inverse = 1.0 / a
-    size = L00
+    size = list(L00)
     if radius_row:                         # dr = da / (2 pi r)
         factor = 1.0 / (2.0 * math.pi * math.sqrt(a / math.pi))
         size = [v * factor for v in L00]
-    return np.array(([(u - xc * v) * inverse for u, v in zip(L10, L00)],
-                     [(u - yc * v) * inverse for u, v in zip(L01, L00)],
-                     size))
+    return [(u - xc * v) * inverse for u, v in zip(L10, L00)] + \
+        [(u - yc * v) * inverse for u, v in zip(L01, L00)] + size
 
 
 def ellipse_feature(ellipse, plane, form):

@@ -34,28 +34,34 @@ def point_interaction(x, y, depth):
     ])
 
 
-def point_feature(point):
-    """Feature of one 3D point given in the camera frame."""
-    X, Y, Z = finite_array(point, "point", (3,)).tolist()
+def point_rows(X, Y, Z):
+    """(x, y, rows) of one camera-frame point in plain floats: its normalized coordinates and the two
+    rows of eq. 14 flattened (12 floats), checked as ``point_feature`` checks them (the form every frame
+    of a bake stacks: ``servo.tasks``' row forms)."""
+    if not math.isfinite(X + Y + Z):
+        raise ServoError("point contains NaN or infinite values")
     if Z <= MIN_DEPTH:
         raise ServoError("the target point is behind the eye or on the eye itself (depth <= 0)")
     _check_slope(X, Y, Z)
     inv_z = 1.0 / Z
-    x, y = X * inv_z, Y * inv_z                 # as points_feature and points_value
-    return Feature(np.array((x, y)), point_interaction(x, y, Z))
+    x, y = X * inv_z, Y * inv_z
+    return x, y, [-inv_z, 0.0, x * inv_z, x * y, -(1.0 + x * x), y,
+                  0.0, -inv_z, y * inv_z, 1.0 + y * y, -x * y, -x]
 
 
-def points_feature(points):
-    """Features of N points (N, 3) in the camera frame, stacked as (x1, y1, x2, y2, ...).
+def point_feature(point):
+    """Feature of one 3D point given in the camera frame."""
+    x, y, rows = point_rows(*finite_array(point, "point", (3,)).tolist())
+    return Feature(np.array((x, y)), np.array(rows).reshape(2, 6))
 
-    Each point's two rows of eq. 14 in plain arithmetic, one array made at the end (a polygon's
-    few corners, every frame of a bake).
-    """
-    points = finite_array(points, "points", (None, 3))
-    if len(points) == 0:
-        raise ServoError("no points given")
+
+def points_rows(points):
+    """(values, rows) of N camera-frame points (lists of 3 floats) in plain floats: (x1, y1, x2, y2, ...)
+    and their rows of eq. 14 flattened (12 floats a point), each point checked in front of the eye."""
     values, rows = [], []
-    for X, Y, Z in points.tolist():
+    for X, Y, Z in points:
+        if not math.isfinite(X + Y + Z):
+            raise ServoError("a target point contains NaN or infinite values")
         if Z <= MIN_DEPTH:
             raise ServoError("a target point is behind the eye or on the eye itself (depth <= 0)")
         _check_slope(X, Y, Z)
@@ -64,14 +70,23 @@ def points_feature(points):
         values += (x, y)
         rows += (-inv_z, 0.0, x * inv_z, x * y, -(1.0 + x * x), y,
                  0.0, -inv_z, y * inv_z, 1.0 + y * y, -x * y, -x)
+    return values, rows
+
+
+def points_feature(points):
+    """Features of N points (N, 3) in the camera frame, stacked as (x1, y1, x2, y2, ...) (eq. 13)."""
+    points = finite_array(points, "points", (None, 3))
+    if len(points) == 0:
+        raise ServoError("no points given")
+    values, rows = points_rows(points.tolist())
     return Feature(np.array(values), np.array(rows).reshape(-1, 6))
 
 
-def points_value(points):
-    """(x1, y1, x2, y2, ...) of N points (N, 3) in the camera frame: the value of ``points_feature`` (and of
-    ``point_feature`` for one), without the interaction matrix (what a bake keys after each step)."""
+def points_values(points):
+    """(x1, y1, x2, y2, ...) of N camera-frame points (lists of 3 floats) as a list, checked as
+    ``points_rows`` (without the rows: what a bake keys after each step)."""
     values = []
-    for X, Y, Z in np.asarray(points, dtype=float).reshape(-1, 3).tolist():
+    for X, Y, Z in points:
         if not (Z > MIN_DEPTH and math.isfinite(X + Y + Z)):
             if not math.isfinite(X + Y + Z):
                 raise ServoError("a target point contains NaN or infinite values")
@@ -79,4 +94,10 @@ def points_value(points):
         _check_slope(X, Y, Z)
         inv_z = 1.0 / Z
         values += (X * inv_z, Y * inv_z)
-    return np.array(values)
+    return values
+
+
+def points_value(points):
+    """(x1, y1, x2, y2, ...) of N points (N, 3) in the camera frame: the value of ``points_feature`` (and of
+    ``point_feature`` for one), without the interaction matrix."""
+    return np.array(points_values(np.asarray(points, dtype=float).reshape(-1, 3).tolist()))

@@ -14,7 +14,8 @@ import math
 import numpy as np
 
 from ..errors import ServoError, finite_array
-from .ellipse import Ellipse, centroid_size_feature, ellipse_feature
+from .ellipse import Ellipse, centroid_area_values, ellipse_feature
+from .feature import Feature
 
 
 def sphere_ellipse(centre, radius):
@@ -43,19 +44,28 @@ def sphere_feature(centre, radius, form="CENTROID_AREA"):
     if form not in ("CENTROID_AREA", "CENTROID_RADIUS"):
         ellipse, plane = sphere_ellipse(centre, radius)
         return ellipse_feature(ellipse, plane, form)
-    area, xc, yc, sxx, sxy, syy, plane = _outline(*_checked(centre, radius))
-    return centroid_size_feature(area, xc, yc, sxx, sxy, syy, plane, form)
+    values, rows = sphere_rows(*checked_sphere(centre, radius), form)
+    return Feature(np.array(values), np.array(rows).reshape(3, 6))
 
 
 def sphere_value(centre, radius, form="CENTROID_AREA"):
     """The value s of ``sphere_feature`` for the centroid forms, without its interaction matrix: (xc, yc, a)
     or (xc, yc, sqrt(a / pi)) (what a bake keys after each step: the error seen, not its rate)."""
-    area, xc, yc, *_ = _outline(*_checked(centre, radius))
-    if form == "CENTROID_AREA":
-        return np.array((xc, yc, area))
-    if form == "CENTROID_RADIUS":
-        return np.array((xc, yc, math.sqrt(area / math.pi)))
-    raise ServoError(f"sphere_value takes the centroid forms 'CENTROID_AREA' or 'CENTROID_RADIUS', got {form!r}")
+    return np.array(sphere_rows(*checked_sphere(centre, radius), form, False)[0])
+
+
+def sphere_rows(X, Y, Z, radius, form="CENTROID_AREA", with_interaction=True):
+    """(values, rows) of a sphere (centre X, Y, Z in the camera frame, plain floats) in a centroid form:
+    (xc, yc, a) or (xc, yc, sqrt(a / pi)) and their interaction rows flattened (18 floats; None without
+    ``with_interaction``), checked as ``sphere_feature`` checks them."""
+    if form not in ("CENTROID_AREA", "CENTROID_RADIUS"):
+        raise ServoError(f"sphere_value takes the centroid forms 'CENTROID_AREA' or 'CENTROID_RADIUS', got {form!r}")
+    area, xc, yc, sxx, sxy, syy, plane = _outline(*_checked_floats(X, Y, Z, radius))
+    radius_form = form == "CENTROID_RADIUS"
+    values = [xc, yc, math.sqrt(area / math.pi) if radius_form else area]
+    if not with_interaction:
+        return values, None
+    return values, centroid_area_values(area, xc, yc, sxx, sxy, syy, plane, radius_form)
 
 
 def _outline(X, Y, Z, radius):
@@ -76,13 +86,18 @@ def _outline(X, Y, Z, radius):
     return area, xc, yc, scale * q22, -scale * q12, scale * q11, (X / k, Y / k, Z / k)
 
 
-def _checked(centre, radius):
+def checked_sphere(centre, radius):
     """(X, Y, Z, R) as floats, with ``sphere_ellipse``'s checks and words."""
     try:
         X, Y, Z = (float(v) for v in np.asarray(centre, dtype=float).reshape(3))
         radius = float(radius)
     except (TypeError, ValueError) as exc:
         raise ServoError(f"the sphere centre must be 3 numbers and its radius a number, got {centre!r}, {radius!r}") from exc
+    return _checked_floats(X, Y, Z, radius)
+
+
+def _checked_floats(X, Y, Z, radius):
+    """``checked_sphere`` of floats already."""
     if not math.isfinite(X + Y + Z + radius):
         raise ServoError("the sphere centre or radius contains NaN or infinite values")
     if radius <= 0.0:
