@@ -97,6 +97,7 @@ class TargetPrimitive(NamedTuple):
     relation: str = "AT"       # AT, or ON_LINE (a point or a sphere centre on ``feature``'s line)
     feature: np.ndarray = None  # the desired line (rho, theta), two lines (4,) or ellipse moments (5,)
     draw: np.ndarray = None    # (k, 2) view fractions of the desired line's points or the ellipse's outline
+    desired_values: list = None  # ``desired`` flattened, as floats (what the task rows take every frame)
 
 
 class TargetReader:
@@ -171,8 +172,11 @@ class TargetReader:
                 raise RigError(f"{label} has an unknown kind '{target.kind}'")
             if relation == "ON_LINE":
                 desired = np.array([foot_of_centre(feature)])      # (out of view: turned toward the line's middle)
+            desired = np.asarray(desired, dtype=float)
+            if not np.isfinite(desired).all():
+                raise RigError(f"{label}: its desired position is not a finite number")
             template = TargetPrimitive(index, obj.name, label, target.kind, None, radius, desired, size,
-                                       fraction, target.weight, relation, feature, draw)
+                                       fraction, target.weight, relation, feature, draw, tuple(desired.ravel().tolist()))
             self.entries.append((obj, local, template))
         if not self.entries:
             raise RigError("no enabled target: add one (select an object, then Add Target)")
@@ -305,8 +309,9 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
     errors, interactions, labels, readings, rows = [], [], (), [], []
     for p in primitives:
         seen = (p.points - camera_origin) @ camera_rotation
+        values = seen.tolist()
         if wide is not None and p.kind in WIDE_KINDS and update_wide:
-            angle = off_sight(seen[0])
+            angle = off_sight(values[0])
             if p.index in wide:
                 if angle < BACK_IN_SIGHT:
                     wide.discard(p.index)
@@ -327,14 +332,14 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
             elif p.kind == "CYLINDER":
                 task = rows_of(cylinder_to_lines(seen[0], seen[1] - seen[0], p.radius, p.feature))
             elif p.kind == "POINT":
-                task = point_to_point_rows(seen[0].tolist(), p.desired[0].tolist(), with_interaction)
+                task = point_to_point_rows(values[0], p.desired_values, with_interaction)
             elif p.kind == "SPHERE":
-                task = sphere_to_circle_rows(seen[0].tolist(), p.radius, p.desired[0].tolist(), p.desired_size,
-                                             "RADIUS", with_interaction)
+                task = sphere_to_circle_rows(values[0], p.radius, p.desired_values, p.desired_size, "RADIUS",
+                                             with_interaction)
             elif p.kind == "SPHERE_CENTRE":
-                task = sphere_to_point_rows(seen[0].tolist(), p.radius, p.desired[0].tolist(), with_interaction)
+                task = sphere_to_point_rows(values[0], p.radius, p.desired_values, with_interaction)
             else:
-                task = polygon_to_polygon_rows(seen.tolist(), p.desired.ravel().tolist(), with_interaction)
+                task = polygon_to_polygon_rows(values, p.desired_values, with_interaction)
         except ServoError as exc:
             raise RigError(f"{p.label}: {exc}") from None
         error, interaction = task.error, task.interaction
