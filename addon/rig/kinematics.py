@@ -265,24 +265,23 @@ class ChainModel:
         return self.armature_world @ pose_matrices[self.chain.eyes[eye]] @ self.camera_offsets[eye]
 
     def _camera(self, matrices, eye=0):
-        """(x, y, z, origin, world -> camera rotation) of eye camera ``eye`` in the core's convention
-        (x right, y down, z forward), world; the rotation's rows are x, y, z."""
+        """(x, y, z, origin, world -> camera rotation, [its numpy (R_wc, origin) or None]) of eye camera
+        ``eye`` in the core's convention (x right, y down, z forward), world; the rotation's rows are x, y, z."""
         camera = self._world @ matrices[self.chain.eyes[eye]] @ self._offsets[eye]
         columns = camera.to_3x3().col
         x, y, z = columns[0].normalized(), -columns[1].normalized(), -columns[2].normalized()
-        return x, y, z, camera.translation, Matrix((x, y, z))
+        return x, y, z, camera.translation, Matrix((x, y, z)), [None]
 
     def camera_pose(self, state, eye=0):
         """(R_wc, origin) of eye camera ``eye`` for ``state``."""
-        x, y, z, origin, _ = self._forward(state)[3][eye]
-        return np.array((x, y, z)).T, np.array(origin)
+        return _camera_arrays(self._forward(state)[3][eye])
 
     def jacobian(self, state, eye=0):
         """(J, R_wc, origin, None) for ``state``: eye camera ``eye``'s twist's columns (camera frame)
         of every DoF, a revolute joint about its Euler axis or the root's translation (with two
         eyes, zero for the other eye's joints)."""
         matrices, frames, eulers, cameras = self._forward(state)
-        _, _, _, origin, to_camera = cameras[eye]
+        _, _, _, origin, to_camera, _ = cameras[eye]
         world = self._world
         handedness = 1.0 if to_camera.determinant() >= 0.0 else -1.0     # w is an axial vector
         to_camera_world = to_camera @ self._world_linear
@@ -309,7 +308,7 @@ class ChainModel:
             J = J[:, self._columns_order]
         if self._moves is not None:
             J = J * self._moves[eye]
-        return J, np.array(to_camera).T, np.array(origin), None
+        return (J, *_camera_arrays(cameras[eye]), None)
 
     def _euler_axes(self, frame, euler, bone):
         """Unit axes of ``bone``'s Euler angles of stages first, second, third (R = R3 R2 R1) in the
@@ -325,6 +324,17 @@ class ChainModel:
         first = along_a * (c2 * c3) + along_b * (sign * c2 * s3) - along_c * (sign * s2)
         second = along_b * c3 - along_a * (sign * s3)
         return first.normalized(), second.normalized(), along_c.normalized()
+
+
+def _camera_arrays(camera):
+    """(R_wc, origin) as read-only numpy arrays of one ``ChainModel._camera`` entry, made once for it (a
+    bake's step and its measure after it see the same pose)."""
+    arrays = camera[5]
+    if arrays[0] is None:
+        rotation, origin = np.array(camera[4]).T, np.array(camera[3])
+        rotation.flags.writeable = origin.flags.writeable = False
+        arrays[0] = (rotation, origin)
+    return arrays[0]
 
 
 _LETTER = {"X": 0, "Y": 1, "Z": 2}

@@ -148,7 +148,11 @@ class ChainState:
         return cls(chain, euler, tuple(pose[chain.bones[0]].location))
 
     def copy(self):
-        return ChainState(self.chain, self.euler.copy(), self.location.copy(), self._indices)
+        twin = object.__new__(type(self))                 # (the arrays copied once: a bake's every step)
+        twin.chain, twin.euler, twin.location, twin._indices = self.chain, self.euler.copy(), self.location.copy(), \
+            self._indices
+        twin._rotation_index, twin._rotation_slots, twin._location_axes, twin._location_slots = self._indices
+        return twin
 
     def key(self):
         """Bytes that identify this pose (for caches)."""
@@ -156,6 +160,8 @@ class ChainState:
 
     @property
     def q(self):
+        if not len(self._location_slots) and len(self._rotation_slots) == self.chain.size:
+            return self.euler.ravel()[self._rotation_index]     # rotations only: the DoFs in their order
         q = np.empty(self.chain.size)
         q[self._rotation_slots] = self.euler.ravel()[self._rotation_index]
         q[self._location_slots] = self.location[self._location_axes]

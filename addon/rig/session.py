@@ -248,7 +248,10 @@ class RigSession:
         self.recentre_rate = settings.recentre_rate
         self.wides = [set() for _ in self.chain.cameras]    # per eye: the targets out of its view (equidistant)
         self.wide = self.wides[0]
-        self._rotation_bone = np.array([d.bone if d.kind == "ROTATION" else -1 for d in self.chain.dofs], dtype=int)
+        self._bone_turns = np.zeros((len(self.chain.dofs), max(1, len(self.chain.bones))))   # DoF -> its bone (rotations)
+        for index, dof in enumerate(self.chain.dofs):
+            if dof.kind == "ROTATION":
+                self._bone_turns[index, dof.bone] = 1.0
         self.eye_mask = self.chain.eye_mask                  # (read once: properties that build arrays)
         self.eye_centre = self.chain.eye_centre
         self._recentres = self.human and self.chain.eye_joint and self.recentre_rate > 0.0
@@ -545,9 +548,7 @@ class RigSession:
         if float(np.abs(velocity).max()) * dt * 3.0 <= MAX_BONE_TURN:
             return result
         # a bone's turn is at most the sum of its axes' angles (each axis a rotation composed after the other)
-        steps = np.where(self._rotation_bone >= 0, np.abs(velocity) * dt, 0.0)
-        turns = np.bincount(np.maximum(self._rotation_bone, 0), weights=steps)
-        largest = float(turns.max())
+        largest = float((np.abs(velocity) @ self._bone_turns).max()) * dt     # each bone's axes' angles summed
         if largest <= MAX_BONE_TURN:
             return result
         scale = MAX_BONE_TURN / largest
