@@ -11,6 +11,8 @@ Rigs a bake is stepping (``baking``) are left alone. Every rig, whatever its tar
 general step a frame (``RigSession.step``), as in a bake.
 """
 
+import math
+
 import numpy as np
 
 from .errors import RigError
@@ -138,7 +140,7 @@ def servo_live_rig(armature, scene, depsgraph):
     entry.state.write()
     if entry.perception is not None:
         entry.perception.save()
-    settings.error_norm = float(np.linalg.norm(error))
+    settings.error_norm = math.sqrt(float(error @ error))
     if settings.record:
         entry.previous_channels = key_frame(armature, entry.state, frame, error, labels, entry.previous_channels)
     return _notes(entry, dt)

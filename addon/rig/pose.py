@@ -211,25 +211,48 @@ class ChainState:
         """Set the chain's pose channels to this state.
 
         One ``foreach_get``/``foreach_set`` per channel kind for the whole pose: every single
-        RNA write would tag the armature for re-evaluation again.
+        RNA write would tag the armature for re-evaluation again. The bones kept in their own Euler
+        order take their angles in one indexing; the others are converted one by one, each continuous
+        with the value its channel has now (as ``channels`` makes them).
         """
         pose = self.chain.armature.pose.bones
-        channels = self.channels()
-        slots = _pose_indices(self.chain)
-        by_path = {}
-        for (path, values), index, mode in zip(channels, slots, self.chain.rotation_modes):
-            by_path.setdefault(rotation_data_path(mode), []).append((index, values))
-        if len(self._location_axes):
-            by_path.setdefault("location", []).append((slots[0], tuple(self.location)))
-        for attribute, entries in by_path.items():
-            width = len(entries[0][1])
-            buffer = np.empty(len(pose) * width)
+        for attribute, width, count, same_slots, same_bones, others in _write_plan(self.chain):
+            buffer = np.empty(count * width)
             pose.foreach_get(attribute, buffer)
-            buffer = buffer.reshape(-1, width)
-            for index, values in entries:
-                buffer[index] = values
-            pose.foreach_set(attribute, buffer.ravel())
+            rows = buffer.reshape(-1, width)
+            if attribute == "location":
+                rows[same_slots[0]] = self.location
+            else:
+                if len(same_slots):
+                    rows[same_slots] = self.euler[same_bones]
+                for index, slot, mode, order in others:
+                    rows[slot] = channel_values(Euler(self.euler[index], order).to_matrix(), mode, tuple(rows[slot]))
+            pose.foreach_set(attribute, buffer)
         self.chain.armature.update_tag(refresh={"OBJECT"})      # foreach_set does not tag the armature itself
+
+
+def _write_plan(chain):
+    """Per channel kind ``ChainState.write`` sets: (attribute, its width, the pose's bone count, pose slots and
+    chain indices of the bones in their own Euler order, [(chain index, pose slot, mode, order)] of the
+    others) (cached on the chain)."""
+    found = getattr(chain, "_write_plan", None)
+    if found is None:
+        slots = _pose_indices(chain)
+        count = len(chain.armature.pose.bones)
+        by_path = {}
+        for index, (slot, mode, order) in enumerate(zip(slots, chain.rotation_modes, chain.orders)):
+            by_path.setdefault(rotation_data_path(mode), []).append((index, slot, mode, order))
+        found = []
+        for attribute, entries in by_path.items():
+            width = 3 if attribute == "rotation_euler" else 4
+            same = [(slot, index) for index, slot, mode, order in entries if mode == order]
+            others = [entry for entry in entries if entry[2] != entry[3]]
+            found.append((attribute, width, count, np.array([slot for slot, _ in same], dtype=int),
+                          np.array([index for _, index in same], dtype=int), others))
+        if any(d.kind == "LOCATION" for d in chain.dofs):
+            found.append(("location", 3, count, np.array([slots[0]], dtype=int), np.zeros(0, dtype=int), []))
+        chain._write_plan = found
+    return found
 
 
 def _pose_indices(chain):

@@ -269,6 +269,7 @@ class RigSession:
         self._chosen = None                   # the targets a behaviour chose last step
         self.reader = None                    # the targets read once (``freeze_targets``), else every step
         self.static_root = False              # the root's frame is fixed (``root_motion``): read it once
+        self._root_seen = None                # (armature world, root's parent pose) the model was last given
 
     def freeze_targets(self):
         """Read the targets' settings once from now on (a bake: they cannot change meanwhile)."""
@@ -379,7 +380,13 @@ class RigSession:
             self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices,
                                     evaluated_cameras(self.chain, depsgraph), locations, scales)
         if not self.static_root:
-            self.model.update_root(*evaluated_root(self.chain, depsgraph))
+            armature = self.chain.armature.evaluated_get(depsgraph)
+            parent = armature.pose.bones[self.chain.bones[0]].parent
+            seen = (armature.matrix_world, parent.matrix if parent is not None else None)
+            last = self._root_seen
+            if last is None or seen[0] != last[0] or seen[1] != last[1]:     # (mathutils: no arrays when unchanged)
+                self._root_seen = tuple(None if m is None else m.copy() for m in seen)
+                self.model.update_root(*evaluated_root(self.chain, depsgraph))
         return self.model
 
     def _views(self, state, depsgraph, use_model):
