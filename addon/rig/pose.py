@@ -170,6 +170,11 @@ class ChainState:
     @q.setter
     def q(self, values):
         values = np.asarray(values, dtype=float)
+        if not len(self._location_slots) and len(self._rotation_slots) == self.euler.size:
+            flat = np.empty(self.euler.size)          # every axis of every bone a DoF (rotations only): q is all of it
+            flat[self._rotation_index] = values
+            self.euler = flat.reshape(-1, 3)
+            return
         flat = self.euler.ravel()
         flat[self._rotation_index] = values[self._rotation_slots]
         self.euler = flat.reshape(-1, 3)

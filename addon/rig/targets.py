@@ -240,7 +240,12 @@ class TargetReader:
                 radii = np.linalg.norm(points[:, 2] - points[:, 0], axis=1)
             elif local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
                 radii = template.radius * np.linalg.norm(rotation, axis=1).max(axis=1)
-            columns.append([template._replace(points=p, radius=float(r)) for p, r in zip(points, radii)])
+            fields = list(template)              # (a frame's primitive made as a tuple: _replace costs more, every frame)
+            made = []
+            for p, r in zip(points, radii.tolist()):
+                fields[4], fields[5] = p, r
+                made.append(tuple.__new__(TargetPrimitive, fields))
+            columns.append(made)
         return [list(frame) for frame in zip(*columns)]
 
 
