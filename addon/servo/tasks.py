@@ -6,6 +6,10 @@ and the interaction matrix ``interaction`` L of those rows (k x 6, eq. 3). X-to-
 line on a 2D line, a sphere on a circle (centre and apparent size), a 3D circle on an
 ellipse, a polygon on a polygon, a cylinder on two lines. Primitives are given in the
 camera frame (``camera.py``); image primitives in normalized coordinates.
+
+Every task also has a row form (``TaskRows``, plain floats: ``point_to_point_rows`` ...; ``rows_of`` for
+the others) that ``rig.targets`` stacks for all of a frame's targets into one error and one interaction
+array (a numpy call costs more than a point's arithmetic); the ``Task`` forms are built on the same rows.
 """
 
 import math

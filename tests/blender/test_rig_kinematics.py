@@ -59,9 +59,14 @@ def test_jacobian_matches_blender_depsgraph(empty_scene, modes, translation, sca
     state.write()
 
 
-def mixed_chain_model(scene, scale=(1.0, 1.0, 1.0)):
+MIXED_MODES = ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE")
+#: every Euler order that is not a cyclic one of XYZ (their axes' closed form flips the sines' signs)
+ODD_ORDERS = ("XZY", "ZYX", "YXZ", "QUATERNION")
+
+
+def mixed_chain_model(scene, scale=(1.0, 1.0, 1.0), modes=MIXED_MODES):
     """A chain of mixed rotation modes and Euler orders with the root's translation, its state, its ChainModel."""
-    armature, camera, chain = setup_chain(scene, ("XYZ", "QUATERNION", "ZXY", "AXIS_ANGLE"), root="hips", translation=True)
+    armature, camera, chain = setup_chain(scene, modes, root="hips", translation=True)
     armature.scale = scale
     bpy.context.view_layer.update()
     state = ChainState.read(chain)
@@ -83,12 +88,13 @@ def test_model_forward_kinematics_matches_blender(empty_scene):
         np.testing.assert_allclose(model.camera_world(ours), cam_world, atol=1e-5)   # float32 evaluation
 
 
+@pytest.mark.parametrize("modes", [MIXED_MODES, ODD_ORDERS])
 @pytest.mark.parametrize("scale", [(1.0, 1.0, 1.0), (-1.0, 1.0, 1.0)])
-def test_model_jacobian_matches_the_depsgraph_one(empty_scene, scale):
+def test_model_jacobian_matches_the_depsgraph_one(empty_scene, scale, modes):
     """The bake's own kinematics (stacked rotations) give the J, camera frame and origin that the
-    pose matrices Blender evaluated give, for mixed rotation modes, Euler orders and the root's
+    pose matrices Blender evaluated give, for mixed rotation modes, every Euler order and the root's
     translation, on a plain and on a mirrored armature."""
-    chain, state, model = mixed_chain_model(empty_scene, scale)
+    chain, state, model = mixed_chain_model(empty_scene, scale, modes)
     rng = np.random.default_rng(5)
     for _ in range(8):
         state.q = rng.uniform(-0.6, 0.6, chain.size)

@@ -11,7 +11,9 @@ import pytest
 from addon.rig.bake import Bake
 from addon.rig.keys import find_fcurve, read_keys
 from addon.rig.trajectory import Trajectory, foreign_frame_handlers, unsupported
-from rigs import add_ball, rig_with_ball
+import bmesh
+
+from rigs import add_ball, mesh_object, rig_with_ball
 
 FRAMES = list(range(1, 41))
 
@@ -79,10 +81,18 @@ def test_the_targets_placed_over_the_range_are_those_placed_frame_by_frame(empty
     objects = moving_objects(scene)
     settings = armature.eye_servo
     settings.targets.clear()
-    for obj, kind in zip(objects, ("SPHERE", "POINT", "POLYGON", "SPHERE_CENTRE")):   # a polygon: the mesh's first 4
+    disc = mesh_object(scene, "Disc", lambda bm: bmesh.ops.create_circle(bm, cap_ends=True, segments=12, radius=0.2))
+    _key(disc, "location", 1, (0.2, -1.5, 1.6))
+    _key(disc, "location", 40, (-0.3, -2.2, 1.4))
+    _key(disc, "rotation_euler", 1, (1.2, 0.0, 0.3))
+    _key(disc, "rotation_euler", 40, (0.9, 0.4, -0.2))
+    kinds = ("SPHERE", "POINT", "POLYGON", "SPHERE_CENTRE", "LINE", "CYLINDER", "CIRCLE")
+    for obj, kind in zip(objects + [objects[0], objects[2], disc], kinds):   # a polygon: the mesh's first 4
         target = settings.targets.add()
         target.kind, target.object = kind, obj
-    settings.targets[-1].radius = 0.2                       # a given radius (the first: the mesh's sphere)
+    settings.targets[3].radius = 0.2                        # a given radius (the first: the mesh's sphere)
+    settings.targets[4].second_object = objects[3]          # a line between two objects
+    settings.targets[5].radius = 0.05                       # a pole along the object's Z axis
     scene.frame_set(1)
     reader = RigSession(armature, scene).freeze_targets()
     trajectory, reason = Trajectory.build(reader.objects, FRAMES, bpy.context.evaluated_depsgraph_get())
@@ -91,11 +101,12 @@ def test_the_targets_placed_over_the_range_are_those_placed_frame_by_frame(empty
     assert len(placed) == len(FRAMES)
     for index, frame in enumerate(FRAMES):
         expected = reader.at(lambda obj: trajectory.world(obj, frame))
-        assert [p.kind for p in placed[index]] == ["SPHERE", "POINT", "POLYGON", "SPHERE_CENTRE"]
+        assert [p.kind for p in placed[index]] == list(kinds)
         for got, want in zip(placed[index], expected):
             np.testing.assert_allclose(got.points, want.points, rtol=1e-12, atol=1e-12)
             assert got.radius == pytest.approx(want.radius, rel=1e-12)
             assert got.index == want.index and np.array_equal(got.desired, want.desired)
+            assert got.desired_values == want.desired_values == tuple(want.desired.ravel())
 
 
 def test_motion_that_needs_the_depsgraph_is_refused(empty_scene):
