@@ -221,7 +221,7 @@ class ChainState:
         with the value its channel has now (as ``channels`` makes them).
         """
         pose = self.chain.armature.pose.bones
-        for attribute, width, count, same_slots, same_bones, others in _write_plan(self.chain):
+        for attribute, width, count, same_slots, same_bones, others in _write_plan(self.chain, len(pose)):
             buffer = np.empty(count * width)
             pose.foreach_get(attribute, buffer)
             rows = buffer.reshape(-1, width)
@@ -236,14 +236,16 @@ class ChainState:
         self.chain.armature.update_tag(refresh={"OBJECT"})      # foreach_set does not tag the armature itself
 
 
-def _write_plan(chain):
+def _write_plan(chain, count):
     """Per channel kind ``ChainState.write`` sets: (attribute, its width, the pose's bone count, pose slots and
     chain indices of the bones in their own Euler order, [(chain index, pose slot, mode, order)] of the
-    others) (cached on the chain)."""
+    others) (cached on the chain; made again, with the bones' slots, when the pose has ``count`` bones
+    no longer: bones added or removed while a live rig plays)."""
     found = getattr(chain, "_write_plan", None)
+    if found is not None and found and found[0][2] != count:
+        chain._pose_indices = found = None
     if found is None:
         slots = _pose_indices(chain)
-        count = len(chain.armature.pose.bones)
         by_path = {}
         for index, (slot, mode, order) in enumerate(zip(slots, chain.rotation_modes, chain.orders)):
             by_path.setdefault(rotation_data_path(mode), []).append((index, slot, mode, order))

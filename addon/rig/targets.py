@@ -113,6 +113,8 @@ class TargetReader:
         self.entries = []                   # (target's object, local points or None, primitive without points)
         self.seconds = {}                   # entry index -> the second object of a line between two objects
         for index, target in enumerate(settings.targets):
+            if not math.isfinite(target.weight):
+                raise RigError(f"target {index + 1}'s weight is not a finite number: give it a weight of 0 or more")
             if not target.enabled or target.weight <= 0.0:
                 continue
             obj = target.object
@@ -348,15 +350,15 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
         except ServoError as exc:
             raise RigError(f"{p.label}: {exc}") from None
         error, interaction = task.error, task.interaction
+        start = len(errors)
+        rows.append(slice(start, start + len(error)))
+        if with_readings:                          # (what the eye sees: the error before its weight)
+            readings.append(_reading(p, seen, Task(np.array(error), None, task.labels), rows[-1], intrinsics,
+                                     wide is not None and p.index in wide))
         if p.weight != 1.0:                        # each target's rows scaled by its weight (eq. 13)
             error = [p.weight * v for v in error]
             if interaction is not None:
                 interaction = [p.weight * v for v in interaction]
-        start = len(errors)
-        rows.append(slice(start, start + len(error)))
-        if with_readings:
-            readings.append(_reading(p, seen, Task(np.array(error), None, task.labels), rows[-1], intrinsics,
-                                     wide is not None and p.index in wide))
         errors += error
         if interaction is not None:
             interactions += interaction
@@ -368,8 +370,9 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
 def _reading(p, seen, task, rows, intrinsics, out_of_view):
     """The ``TargetReading`` of primitive ``p`` seen at ``seen`` (camera frame), for drawing."""
     view = intrinsics.view_fraction_from_normalized
-    if p.relation == "ON_LINE" and not out_of_view:
-        return TargetReading(p.index, p.name, rows, view(project(seen[:1])), p.draw, 0.0, "POINT_ON_LINE")
+    if p.relation == "ON_LINE":                    # (out of view: its one row is a distance, not a point)
+        current = project(seen[:1]) if seen[0, 2] > MIN_DRAWN_DEPTH else p.desired[:1]
+        return TargetReading(p.index, p.name, rows, view(current), p.draw, 0.0, "POINT_ON_LINE")
     if p.kind in ("LINE", "CYLINDER") and not out_of_view:
         if p.kind == "LINE":
             ends = seen[:2]
@@ -393,6 +396,8 @@ def _reading(p, seen, task, rows, intrinsics, out_of_view):
 
 #: the depth (metres) a drawn segment is cut at when it reaches behind the eye
 NEAR = 1e-2
+#: a point kept on a line nearer the eye's plane than this (or behind it) is drawn at the line's middle
+MIN_DRAWN_DEPTH = 1e-6
 
 
 def _segments_in_front(ends):

@@ -170,6 +170,8 @@ def polygon_to_polygon_rows(corners, desired, with_interaction=True):
     """``polygon_to_polygon`` in plain floats: ``corners`` N lists (X, Y, Z) and ``desired`` the 2 N
     desired coordinates (x1*, y1*, x2*, ...), checked finite."""
     count = len(corners)
+    if not math.isfinite(sum(sum(row) for row in corners)):
+        raise ServoError("polygon corners contains NaN or infinite values")
     if count < 3:
         raise ServoError(f"a polygon needs at least 3 corners, got {count}")
     labels = _CORNER_LABELS.get(count) or _corner_labels(count)

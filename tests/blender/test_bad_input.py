@@ -202,6 +202,7 @@ def test_the_new_kinds_refuse_what_they_cannot_see_in_plain_words(empty_scene):
              (ball, "SPHERE_CENTRE", {"relation": "ON_LINE", "desired_line": (0.5, 0.5, 0.5, 0.5)}, "the same point")]
     plate = add_plate(scene)
     cases.append((plate, "CIRCLE", {"desired_ellipse": (0.0, 0.05, 0.0)}, "two positive semi-axes"))
+    cases.append((ball, "POINT", {"weight": float("nan")}, r"Weight \(weight\) is not a number"))
     pose = [tuple(b.rotation_quaternion) + tuple(b.rotation_euler) for b in armature.pose.bones]
     for obj, kind, values, message in cases:
         target.object, target.kind, target.relation = obj, kind, "AT"
@@ -214,7 +215,7 @@ def test_the_new_kinds_refuse_what_they_cannot_see_in_plain_words(empty_scene):
         with pytest.raises(RuntimeError, match=message):
             bpy.ops.eye_servo.bake(frame_start=1, frame_end=5)
         assert [tuple(b.rotation_quaternion) + tuple(b.rotation_euler) for b in armature.pose.bones] == pose
-        target.desired_line, target.desired_ellipse = (0.2, 0.5, 0.8, 0.5), (0.1, 0.05, 0.0)
+        target.desired_line, target.desired_ellipse, target.weight = (0.2, 0.5, 0.8, 0.5), (0.1, 0.05, 0.0), 1.0
 
 
 def test_a_line_is_a_mesh_s_selected_edge_or_the_line_between_two_selected_objects(empty_scene):

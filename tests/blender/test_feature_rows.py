@@ -86,3 +86,8 @@ def test_the_stacked_rows_are_the_core_tasks_stacked(kinds):
             np.testing.assert_allclose(got.interaction, want.interaction, rtol=1e-12, atol=1e-15)
         else:
             assert got.interaction is None
+    # what each target looks like (the overlay, passive perception) does not depend on its weight
+    weighted = tasks_for_camera(primitives, R_wc, origin, session.intrinsics, True).targets
+    plain = tasks_for_camera([p._replace(weight=1.0) for p in primitives], R_wc, origin, session.intrinsics, True).targets
+    for a, b in zip(weighted, plain):
+        np.testing.assert_allclose(a.current, b.current, rtol=1e-12, atol=1e-15)

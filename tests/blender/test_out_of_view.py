@@ -55,3 +55,23 @@ def test_a_target_out_of_view_turns_the_eye_round_to_it(empty_scene, kind, degre
     assert seen[-1] < 2.0, seen[-1]                          # the chain turned round: it looks at the ball
     # (a SPHERE's size, 2 % of the width, cannot be had from 2 m by turning: its row stays at ~0.03)
     assert errors[-1] < (0.04 if kind == "SPHERE" else 0.01) and errors[0] > 1.0, (errors[0], errors[-1])
+
+
+def test_a_point_kept_on_a_line_out_of_view_is_drawn_and_turned_round_to(empty_scene):
+    # its one row out of view is a distance: what the overlay draws of it comes from the point itself
+    from addon.rig.session import RigSession
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    target = armature.eye_servo.targets[0]
+    target.relation, target.desired_line = "ON_LINE", (0.2, 0.66, 0.8, 0.66)
+    bpy.context.view_layer.update()
+    eye = np.array(camera.matrix_world)
+    for degrees in (180.0, 100.0):                      # behind the eye, and beside it (in front of its plane)
+        turn = np.array(Matrix.Rotation(math.radians(degrees), 3, "Z"))
+        ball.location = tuple(eye[:3, 3] + 2.0 * (turn @ -eye[:3, 2]))
+        bpy.context.view_layer.update()
+        session = RigSession(armature, scene)
+        outcome = session.step(session.read_state(), bpy.context.evaluated_depsgraph_get(), 0.0, with_readings=True)
+        assert outcome.labels == ("distance",) and outcome.error.size == 1
+        reading = outcome.readings[0]
+        assert reading.shape == "POINT_ON_LINE" and np.isfinite(reading.current).all()

@@ -163,3 +163,19 @@ def test_small_axis_angle_rotations_keep_their_angle():
     assert channel_values(Euler((0.0, 0.0, 0.0)).to_matrix(), "AXIS_ANGLE") == (0.0, 0.0, 1.0, 0.0)
     value, *unit = channel_values(Euler((0.0, 0.0, 3.5)).to_matrix(), "AXIS_ANGLE")   # the shorter way round
     assert abs(value - (2 * np.pi - 3.5)) < 1e-5 and np.allclose(unit, (0.0, 0.0, -1.0), atol=1e-6)
+
+
+def test_a_state_is_written_after_bones_were_added_to_the_armature(empty_scene):
+    # ChainState.write caches which pose slots it sets: made again when the pose's bone count changes
+    armature, camera, chain = setup_chain(empty_scene, MIXED_MODES)
+    state = ChainState.read(chain)
+    state.q = np.full(chain.size, 0.1)
+    state.write()
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.object.mode_set(mode="EDIT")
+    extra = armature.data.edit_bones.new("Extra")
+    extra.head, extra.tail = (0.0, 0.0, 0.0), (0.0, 0.0, 0.1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    state.q = np.full(chain.size, -0.2)
+    state.write()
+    np.testing.assert_allclose(ChainState.read(chain).q, state.q, atol=1e-6)
