@@ -5,6 +5,9 @@ import bpy
 from ..addon.properties import TARGET_KINDS
 from .common import active_armature, armature_poll
 
+#: the kinds read from a mesh's vertices: how many they need at least, and what to ask for
+MESH_KINDS = {"POLYGON": (4, "a mesh with 4 corners"), "CIRCLE": (3, "a mesh (a circle or a disc)")}
+
 
 class EYE_SERVO_OT_target_add(bpy.types.Operator):
     """Add a target for each selected object (not armatures, not the eye camera) to the active armature"""
@@ -27,10 +30,12 @@ class EYE_SERVO_OT_target_add(bpy.types.Operator):
         if not chosen:
             self.report({"ERROR"}, "Select the objects to look at (with the armature active), then Add Target")
             return {"CANCELLED"}
-        if self.kind == "POLYGON":
-            bad = [o.name for o in chosen if o.type != "MESH" or len(o.data.vertices) < 4]
+        needs_mesh = MESH_KINDS.get(self.kind)
+        if needs_mesh is not None:
+            corners, what = needs_mesh
+            bad = [o.name for o in chosen if o.type != "MESH" or len(o.data.vertices) < corners]
             if bad:
-                self.report({"ERROR"}, f"A polygon target needs a mesh with 4 corners: {', '.join(bad)} is not one")
+                self.report({"ERROR"}, f"A {self.kind.lower()} target needs {what}: {', '.join(bad)} is not one")
                 return {"CANCELLED"}
         pairs = {}
         if self.kind == "LINE":
@@ -43,11 +48,6 @@ class EYE_SERVO_OT_target_add(bpy.types.Operator):
             elif bad:
                 self.report({"ERROR"}, "A line target needs a mesh with an edge or a curve, or two objects selected "
                             f"(the line between them): {', '.join(o.name for o in bad)} is neither")
-                return {"CANCELLED"}
-        if self.kind == "CIRCLE":
-            bad = [o.name for o in chosen if o.type != "MESH" or len(o.data.vertices) < 3]
-            if bad:
-                self.report({"ERROR"}, f"A circle target needs a mesh (a circle or a disc): {', '.join(bad)} is not one")
                 return {"CANCELLED"}
         for obj in chosen:
             target = settings.targets.add()

@@ -189,8 +189,7 @@ class TargetReader:
 
     def at(self, world_of):
         """The targets as world-space primitives, each object's world matrix given by ``world_of``
-        (``along`` for one frame, without its arrays over frames: a live rig or a bake that changes
-        frame reads its targets every frame)."""
+        (``along`` for one frame: a live rig or a bake that changes frame reads its targets every frame)."""
         def world(obj):
             try:
                 return np.asarray(world_of(obj), dtype=float)
@@ -198,22 +197,9 @@ class TargetReader:
                 raise RigError(f"target {self._index_of(obj) + 1}'s object was deleted") from None
         placed = []
         for entry, (obj, local, template) in enumerate(self.entries):
-            matrix = world(obj)
-            rotation, origin = matrix[:3, :3], matrix[:3, 3]
             second = self.seconds.get(entry)
-            if second is not None:                     # a line from this object's origin to the other's
-                points = np.stack((origin, world(second)[:3, 3]))
-                if float(np.linalg.norm(points[1] - points[0])) < 1e-9:
-                    raise RigError(f"{template.label}: the line's two objects are at the same place")
-            else:
-                points = origin[None, :] if local is None else local @ rotation.T + origin
-            check_position(points, template.label)
-            radius = template.radius
-            if template.kind in ("CIRCLE", "CYLINDER") and radius == 0.0:      # from the third point
-                radius = float(np.linalg.norm(points[2] - points[0]))
-            elif local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
-                radius = radius * float(np.linalg.norm(rotation, axis=0).max())
-            placed.append(template._replace(points=points, radius=radius))
+            points, radius = _placed(template, local, world(obj), None if second is None else world(second))
+            placed.append(template._replace(points=points, radius=float(radius)))
         return placed
 
     def _index_of(self, obj):
@@ -228,20 +214,9 @@ class TargetReader:
         as ``at`` gives frame by frame (a bake whose targets move by their own F-Curves reads them once)."""
         columns = []
         for entry, (obj, local, template) in enumerate(self.entries):
-            worlds = np.asarray(worlds_of(obj), dtype=float)
-            rotation, origin = worlds[:, :3, :3], worlds[:, :3, 3]
-            points = origin[:, None, :] if local is None else local @ rotation.transpose(0, 2, 1) + origin[:, None, :]
             second = self.seconds.get(entry)
-            if second is not None:                     # a line from this object's origin to the other's
-                points = np.stack((origin, np.asarray(worlds_of(second), dtype=float)[:, :3, 3]), axis=1)
-                if float(np.linalg.norm(points[:, 1] - points[:, 0], axis=1).min()) < 1e-9:
-                    raise RigError(f"{template.label}: the line's two objects are at the same place")
-            check_position(points, template.label)
-            radii = np.full(len(worlds), template.radius)
-            if template.kind in ("CIRCLE", "CYLINDER") and template.radius == 0.0:     # from the third point
-                radii = np.linalg.norm(points[:, 2] - points[:, 0], axis=1)
-            elif local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):
-                radii = template.radius * np.linalg.norm(rotation, axis=1).max(axis=1)
+            points, radii = _placed(template, local, np.asarray(worlds_of(obj), dtype=float),
+                                    None if second is None else np.asarray(worlds_of(second), dtype=float))
             fields = list(template)              # (a frame's primitive made as a tuple: _replace costs more, every frame)
             made = []
             for p, r in zip(points, radii.tolist()):
@@ -249,6 +224,29 @@ class TargetReader:
                 made.append(tuple.__new__(TargetPrimitive, fields))
             columns.append(made)
         return [list(frame) for frame in zip(*columns)]
+
+
+def _placed(template, local, world, second=None):
+    """(points (..., k, 3), radii (...)) in the world of one target whose object has the world matrices
+    ``world`` (..., 4, 4): one frame (4, 4) or a range (frames, 4, 4); ``second``: the other object's, for
+    a line between two objects. ``local``: the target's points in its object's coordinates (None: its origin)."""
+    rotation, origin = world[..., :3, :3], world[..., :3, 3]
+    if second is not None:                     # a line from this object's origin to the other's
+        points = np.stack((origin, second[..., :3, 3]), axis=-2)
+        if float(np.linalg.norm(points[..., 1, :] - points[..., 0, :], axis=-1).min()) < 1e-9:
+            raise RigError(f"{template.label}: the line's two objects are at the same place")
+    elif local is None:
+        points = origin[..., None, :]
+    else:
+        points = local @ np.swapaxes(rotation, -1, -2) + origin[..., None, :]
+    check_position(points, template.label)
+    if template.kind in ("CIRCLE", "CYLINDER") and template.radius == 0.0:     # from the third point
+        radii = np.linalg.norm(points[..., 2, :] - points[..., 0, :], axis=-1)
+    elif local is not None and template.kind in ("SPHERE", "SPHERE_CENTRE"):   # the sphere scaled with its object
+        radii = template.radius * np.linalg.norm(rotation, axis=-2).max(axis=-1)
+    else:                                      # (one frame: the number itself, no array)
+        radii = template.radius if world.ndim == 2 else np.full(len(world), template.radius)
+    return points, radii
 
 
 def evaluated_world(depsgraph):

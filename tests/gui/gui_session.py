@@ -366,6 +366,16 @@ def session(args, results):
     # 4. Picks: the panel's Pick in Eye View button, then a click at a known point of the frame.
     region = region_of(area, "WINDOW")
     region_3d = space.region_3d
+
+    def eye_frame(look_through=False):
+        """A generator: the viewport redrawn (through the eye camera first when ``look_through``); returns
+        the eye camera's frame in the region once it is stable (or None)."""
+        if look_through:
+            space.use_local_camera, space.camera = True, camera
+            region_3d.view_perspective = "CAMERA"
+        area.tag_redraw()
+        yield 0.3
+        return (yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene)))
     for number, (name, fraction, zoom) in enumerate(PICKS, 1):
         button = yield from find_button(operator_button("bpy.ops.eye_servo.pick_desired("))
         if not check(f"pick {number} ({name}): Pick in Eye View button found", button is not None, button):
@@ -378,9 +388,7 @@ def session(args, results):
             continue
         if zoom is not None:
             region_3d.view_camera_zoom, region_3d.view_camera_offset = zoom[0], zoom[1]
-        area.tag_redraw()
-        yield 0.3
-        rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
+        rectangle = yield from eye_frame()
         if not check(f"pick {number} ({name}): camera frame in the region", rectangle is not None,
                      rectangle and tuple(round(float(v), 1) for v in rectangle)):
             continue
@@ -484,11 +492,7 @@ def session(args, results):
         check("line pick: the line's two points match the click and the drag's end within 1 px",
               np.all(error_px <= 1.0), f"stored {stored.round(4).tolist()}, error {error_px.round(3).tolist()} px")
         # the overlay draws it: red at the line's middle in the eye's view
-        space.use_local_camera, space.camera = True, camera
-        region_3d.view_perspective = "CAMERA"
-        area.tag_redraw()
-        yield 0.3
-        rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
+        rectangle = yield from eye_frame(look_through=True)
         shot = screenshot(os.path.join(args.out, "line_overlay.png"))
         middle = viewport.region_from_fraction(stored.mean(axis=0), rectangle)
         red, pixel = colour_on(load_rgb(shot), region.x + middle[0], region.y + middle[1], DESIRED_RGB)
@@ -584,11 +588,7 @@ def session(args, results):
               f"{np.round(target.desired, 4).tolist()}")
 
     # 6. The result: the sidebar (Bake, Status) and the eye view at the last frame.
-    space.use_local_camera, space.camera = True, camera
-    region_3d.view_perspective = "CAMERA"
-    area.tag_redraw()
-    yield 0.3
-    rectangle = yield from stable(lambda: view.camera_frame_in_region(region, region_3d, camera, scene))
+    rectangle = yield from eye_frame(look_through=True)
     shot = screenshot(os.path.join(args.out, "baked.png"))
     image = load_rgb(shot)
     centre = viewport.region_from_fraction(target.desired, rectangle)
