@@ -41,13 +41,14 @@ def test_each_rows_image_motion_matches_blender(rig, kinds):
 
 @pytest.mark.parametrize("kinds", ["sphere_and_point", "centre_polygon_point", "line_and_point", "circle", "cylinder",
                                    "point_on_line"])
-def test_the_stacked_rows_are_the_core_tasks_stacked(kinds):
+@pytest.mark.parametrize("rig", ["humanoid", "rigify", "bvh"])
+def test_the_stacked_rows_are_the_core_tasks_stacked(rig, kinds):
     # the rig stacks every target's plain-float rows into one error and one interaction matrix (servo.tasks'
     # row forms): the same as the core's tasks of each target (its Task API) stacked by eq. 13, weights included
     from addon.servo import (circle_to_ellipse, cylinder_to_lines, line_to_line, point_to_line, point_to_point,
                              polygon_to_polygon, sphere_to_circle, sphere_to_point, stack_tasks)
     from test_convergence import KINDS
-    scene, armature = build("humanoid", KINDS[kinds], binding=False)
+    scene, armature = build(rig, KINDS[kinds], binding=False)
     for index, target in enumerate(armature.eye_servo.targets):
         target.weight = (2.0, 0.5, 1.0)[index % 3]
     session = RigSession(armature, scene)
