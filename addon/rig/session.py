@@ -52,6 +52,9 @@ class StepOutcome(NamedTuple):
     after: object = None       # the error with ``state`` (measured when asked: ``measure_after``), else None
 
 
+_largest = np.maximum.reduce          # ndarray.max without its Python wrapper (every frame)
+
+
 def frame_time_step(scene):
     """Seconds per frame step of the scene (frame_step / fps)."""
     fps = scene.render.fps / scene.render.fps_base
@@ -461,7 +464,7 @@ class RigSession:
             if eye == 0:
                 walk = moved
             errors.append(error)
-            rows.append(interaction @ J_eye)
+            rows.append(interaction.dot(J_eye))
         error, H = (errors[0], rows[0]) if len(errors) == 1 else (np.concatenate(errors), np.vstack(rows))
         # the task as measured, for the drift's correction: its rows all in the law (no walk, no eye out of view)
         task_rows = (error, H) if walk is None and not wide and error.size == reported.size else None
@@ -541,7 +544,7 @@ class RigSession:
         corrected = state.copy()
         corrected.q = q + corrected_result.velocity * dt
         measured = measure(corrected)
-        if float(measured @ measured) >= float(after @ after):
+        if float(measured.dot(measured)) >= float(after.dot(after)):
             if writes_pose:                     # through Blender: the pose it shows is the step's again
                 measure(new_state)
             return result, new_state, after
@@ -552,10 +555,12 @@ class RigSession:
         bone turns more than MAX_BONE_TURN in it: each axis keeps its own speed limit, but two or
         three axes of one bone at theirs turned a head 34 degrees in a frame (a target behind)."""
         velocity = result.velocity
-        if float(np.abs(velocity).max()) * dt * 3.0 <= MAX_BONE_TURN:
+        speeds = np.abs(velocity)
+        fastest = float(_largest(speeds))
+        if fastest * dt * 3.0 <= MAX_BONE_TURN:
             return result
         # a bone's turn is at most the sum of its axes' angles (each axis a rotation composed after the other)
-        largest = float((np.abs(velocity) @ self._bone_turns).max()) * dt     # each bone's axes' angles summed
+        largest = float(_largest(speeds.dot(self._bone_turns))) * dt     # each bone's axes' angles summed
         if largest <= MAX_BONE_TURN:
             return result
         scale = MAX_BONE_TURN / largest

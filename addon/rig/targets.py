@@ -313,7 +313,7 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
     """
     errors, interactions, labels, readings, rows = [], [], (), [], []
     for p in primitives:
-        seen = (p.points - camera_origin) @ camera_rotation
+        seen = (p.points - camera_origin).dot(camera_rotation)
         values = seen.tolist()
         if wide is not None and p.kind in WIDE_KINDS and update_wide:
             angle = off_sight(values[0])

@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from .split import split_task
+
 #: the drift, relative to the error before the step, above which the step is corrected (the tests'
 #: convergence rule allows a rise of 5 %), plus DRIFT_FLOOR: the bake's own kinematics compute in
 #: single precision, as Blender does (a drift below this is their rounding, not the step's curvature)
@@ -26,13 +28,13 @@ RCOND = 1e-3
 
 def drift(error, H, velocity, dt, after):
     """r: the error measured after the step less its linear prediction."""
-    return after - error - (H @ velocity) * dt
+    return after - error - H.dot(velocity) * dt
 
 
 def needs_correction(error, residual):
     """Whether the drift ``residual`` is more than DRIFT_SHARE of the error before the step plus DRIFT_FLOOR."""
-    bound = DRIFT_SHARE * math.sqrt(float(error @ error)) + DRIFT_FLOOR
-    return float(residual @ residual) > bound * bound
+    bound = DRIFT_SHARE * math.sqrt(float(error.dot(error))) + DRIFT_FLOOR
+    return float(residual.dot(residual)) > bound * bound
 
 
 def large_drift(error, H, velocity, dt, after):
@@ -47,5 +49,7 @@ def corrected_velocity(H, residual, velocity, dt, lower, upper, scale=None):
     (None: all 1)."""
     H = np.asarray(H, dtype=float)
     d = np.ones(H.shape[1]) if scale is None else np.asarray(scale, dtype=float)
-    y = np.linalg.lstsq(H * d, np.asarray(residual, dtype=float) / dt, rcond=RCOND)[0]
+    # (H D)^+ r / dt by the law's split (one eigendecomposition of the smaller Gram matrix), the
+    # directions below RCOND x the largest singular value left out, as lstsq's rcond would
+    y, _ = split_task(H * d, RCOND, RCOND).solve(np.asarray(residual, dtype=float) / dt)
     return np.clip(np.asarray(velocity, dtype=float) - d * y, lower, upper)

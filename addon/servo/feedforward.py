@@ -36,17 +36,19 @@ class TargetMotion:
 
         Returns None until two frames of the same task have been seen.
         """
-        features = np.asarray(features, dtype=float)
-        q = np.asarray(q, dtype=float)
-        H = np.asarray(H, dtype=float)
-        if self._features is not None and self._features.shape == features.shape and self._q.shape == q.shape:
-            camera_part = ((self._H + H) @ (q - self._q)) * 0.5
-            raw = (features - self._features - camera_part) * (1.0 / dt)
+        features = np.array(features, dtype=float)           # (copies: kept for the next frame)
+        q = np.array(q, dtype=float)
+        H = np.array(H, dtype=float)
+        last = self._features
+        if last is not None and last.shape == features.shape and self._q.shape == q.shape:
+            raw = features - last
+            raw -= (self._H + H).dot(q - self._q) * 0.5        # the camera's part (trapezoidal in H)
+            raw *= 1.0 / dt
             if self.estimate is None or self.estimate.shape != raw.shape or self.smoothing == 0.0:
                 self.estimate = raw
             else:
                 self.estimate = self.smoothing * self.estimate + (1.0 - self.smoothing) * raw
         else:
             self.estimate = None
-        self._features, self._H, self._q = features.copy(), H.copy(), q.copy()
+        self._features, self._H, self._q = features, H, q
         return self.estimate

@@ -121,6 +121,9 @@ class StepResult(NamedTuple):
 
 
 def _check(H, error, q, dt, limits, weights, feature_velocity):
+    """The inputs as float arrays, their shapes checked. Their values are checked where they meet: NaN
+    and inf in H reach its Gram's diagonal (``split_task``), those in the error, q and the feature
+    velocity the step's sum (``_non_finite``), so no reduction is spent on inputs that are fine."""
     H = np.asarray(H, dtype=float)
     error = np.asarray(error, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -135,18 +138,23 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
         raise ServoError(f"q has {q.size} values but H has {n} columns")
     if limits.size != n:
         raise ServoError(f"the limits are for {limits.size} joints but H has {n} columns")
-    # One finite sum stands for all finite entries (NaN and inf propagate through it);
-    # H is checked through its singular values in servo_step.
-    if not math.isfinite(_add(error) + _add(q)):           # ufunc reductions: no Python wrapper frame
-        raise ServoError("the error or q contains NaN or infinite values")
     if not (math.isfinite(dt) and dt > 0.0):
         raise ServoError(f"the time step must be a positive number, got {dt}")
     scale = None if weights is None else _weight_scale(weights, n)
     if feature_velocity is not None:
         feature_velocity = np.asarray(feature_velocity, dtype=float)
-        if feature_velocity.shape != (l,) or not math.isfinite(_add(feature_velocity)):
+        if feature_velocity.shape != (l,):
             raise ServoError(f"the feature velocity must be {l} finite numbers")
     return H, error, q, scale, feature_velocity
+
+
+def _non_finite(error, q, feature_velocity):
+    """The ServoError for a step whose velocity or joints are not finite: which input was."""
+    if not (np.isfinite(error).all() and np.isfinite(q).all()):
+        return ServoError("the error or q contains NaN or infinite values")
+    if feature_velocity is not None and not np.isfinite(feature_velocity).all():
+        return ServoError(f"the feature velocity must be {feature_velocity.size} finite numbers")
+    return ServoError("the step's joint velocity is not a finite number: H is too ill-conditioned to invert")
 
 
 _last_weights = [None, None]      # (the weights' bytes, D = sqrt(w)): a rig passes the same weights every frame
@@ -194,9 +202,11 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
     H, error, q, scale, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
     n = q.size
-    gain = effective_gain(settings.gain, dt)                # lambda dt <= 1
+    gain = settings.gain                                    # effective_gain: lambda dt <= 1
+    if gain * dt > MAX_GAIN_STEP:
+        gain = MAX_GAIN_STEP / dt
     Hs = H if scale is None else H * scale
-    rate = -gain * error
+    rate = error * -gain
     if feature_velocity is not None:
         rate -= (1.0 - gain * dt) * feature_velocity
     split = split_task(Hs, settings.rank_tolerance, settings.conditioning)
@@ -227,22 +237,27 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
 
     candidate = primary if wanted is None else primary + wanted
     x = q.tolist()
+    v = candidate.tolist()
+    if not math.isfinite(sum(v) + sum(x)):                  # NaN and inf in the error, q or ds/dt end up here
+        raise _non_finite(error, q, feature_velocity)
     rows = limits.check_rows(settings.rho, BOUND_MARGIN)
     method = settings.method
-    within, critical_axes = check_step(candidate.tolist(), dt, x, rows)
+    within, critical_axes = check_step(v, dt, x, rows)
     if method == "GRADIENT":                                # the axes past a threshold (eq. 8: elsewhere dh_s/dq = 0)
         critical_axes = [k for k, (xk, (low, high, *_)) in enumerate(zip(x, rows)) if xk > high or xk < low]
     elif method != "REDUNDANCY":
         critical_axes = []
     if within and not critical_axes:                        # nothing braked, nothing past a limit: done
-        return StepResult(candidate, 1.0, m, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), False, split.weak, gain)
+        none = np.zeros(n, dtype=bool)
+        return StepResult(candidate, 1.0, m, none, none, False, split.weak, gain)
 
     secondary = None
     critical = None
     null_space = split if m < n else None
+    tested = None                                          # whether primary + secondary is within, when known
     if method == "REDUNDANCY":
-        secondary, critical = redundancy_velocity(q, candidate, null_space, limits, settings.rho, settings.rho1, dt,
-                                                  scale, critical_axes, rows=rows)
+        secondary, critical, tested = redundancy_velocity(q, candidate, null_space, limits, settings.rho, settings.rho1,
+                                                          dt, scale, critical_axes, rows=rows, lists=(x, v))
     elif method == "GRADIENT" and null_space is not None:
         secondary = gradient_velocity(q, limits, settings.rho, settings.alpha, gain, null_space, scale)
     if wanted is not None:
@@ -253,7 +268,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity = primary
     else:
         velocity = primary + secondary
-        within = check_step(velocity.tolist(), dt, x, rows)[0]
+        within = tested if tested is not None else check_step(velocity.tolist(), dt, x, rows)[0]
     if within:
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak, gain)
     lower, upper = velocity_bounds(q, limits, dt)

@@ -204,8 +204,9 @@ def check_step(velocity, dt, q, rows, skip=()):
 
 
 def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=None, critical=None, max_rounds=None,
-                        rows=None):
-    """Null-space velocity of eq. 9-12 (or None when no axis is critical) and the critical-axes mask.
+                        rows=None, lists=None):
+    """Null-space velocity of eq. 9-12 (or None when no axis is critical), the critical-axes mask, and
+    whether primary + that velocity is ``within`` the limits (``check_step``; None when not tested).
 
     ``primary`` is the main-task velocity (-lambda J1^+ e1); ``null_space`` the task's split
     (``kernel_size``, ``kernel_columns``: P[:, S] of the projector P = E E^T on Ker J1; None for an
@@ -216,25 +217,27 @@ def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=Non
     when, at the predicted q + q' dt, it is past its activation threshold and moving toward its
     limit; gamma_k is taken at that predicted position. ``critical``: those axes when the caller has
     found them already (``check_step``), else they are found here; ``rows``: ``limits.check_rows(rho, m)``
-    (any margin m: only the thresholds are used here).
+    (any margin m: only the thresholds are used here; the margin is that of ``within``); ``lists``:
+    (q, primary) as lists when the caller has them.
     """
     if rows is None:
         rows = limits.check_rows(rho, 0.0)
-    x = q.tolist()
-    velocity = primary.tolist()
+    x, velocity = lists if lists is not None else (q.tolist(), primary.tolist())
     if critical is None:
         critical = check_step(velocity, dt, x, rows)[1]
     mask = np.zeros(q.size, dtype=bool)
     if not critical:
-        return None, mask
-    mask[critical] = True
+        return None, mask, None
+    for k in critical:
+        mask[k] = True
     if null_space is None or null_space.kernel_size == 0:
-        return None, mask
+        return None, mask, None
     stops = limits.threshold_rows(rho1)
     wanted = velocity                                     # q'1 (the loop rebinds velocity)
     joints, targets = [], []
     new = critical
     correction = None
+    within = None
     for _ in range(max_rounds or q.size):
         for k in new:
             (low_start, high_start, *_), (low_stop, high_stop) = rows[k], stops[k]
@@ -244,10 +247,11 @@ def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=Non
         columns = null_space.kernel_columns(joints)
         if scale is not None:
             columns = scale[:, None] * columns * scale.take(joints)
-        correction = columns @ _minimum_norm_combination(columns.take(joints, axis=0), targets)
+        correction = columns.dot(_minimum_norm_combination(columns.take(joints, axis=0), targets))
         velocity = (primary + correction).tolist()
-        new = check_step(velocity, dt, x, rows, joints)[1]
+        within, new = check_step(velocity, dt, x, rows, joints)
         if not new:
             break
-        mask[new] = True
-    return correction, mask
+        for k in new:
+            mask[k] = True
+    return correction, mask, within

@@ -69,19 +69,19 @@ class TaskSplit:
             sigmas = self._sigmas
             if sigmas is None:
                 sigmas = self._sigmas = np.sqrt(self._squares)
-            rows = self._rows = (self.Hs.T @ self._basis) / sigmas
+            rows = self._rows = self.Hs.T.dot(self._basis) / sigmas
         return rows
 
     def project(self, z):
         """P z: the part of z (scaled coordinates) in Ker (J1 D), whose motion never moves the task (eq. 1)."""
         rows = self.row_basis
-        return z - rows @ (z @ rows)
+        return z - rows.dot(z.dot(rows))
 
     def kernel_columns(self, joints):
         """P[:, S] (n x |S|) for the joint indices S: E E_S^T for any orthonormal basis E of the kernel,
         so that P[S, S] = E_S E_S^T. The joint-limit schemes hold or brake joints S through them."""
         rows = self.row_basis
-        columns = rows @ rows.take(joints, axis=0).T
+        columns = rows.dot(rows.take(joints, axis=0).T)
         np.negative(columns, out=columns)
         for column, joint in enumerate(joints):          # + I[:, S] (a few entries: plain indexing)
             columns[joint, column] += 1.0
@@ -99,7 +99,7 @@ class TaskSplit:
         """
         basis, squares, weak = self._basis, self._squares, self.weak
         left = self._left
-        coefficients = rate @ basis if left else (self.Hs.T @ rate) @ basis    # U^T r, or V^T (H D)^T r
+        coefficients = rate.dot(basis) if left else self.Hs.T.dot(rate).dot(basis)    # U^T r, or V^T (H D)^T r
         nu = 0.0
         if weak:                                            # a few weak directions: plain arithmetic
             values = self._values
@@ -116,10 +116,10 @@ class TaskSplit:
             if nu:
                 y = [ci / (vi + di) for ci, vi, di in zip(c, values, damping)] + \
                     [ci / vi for ci, vi in zip(c[weak:], values[weak:])]
-                solved = basis @ np.array(y)
-                return (self.Hs.T @ solved if left else solved), nu
-        solved = basis @ (coefficients / squares)
-        return (self.Hs.T @ solved if left else solved), nu
+                solved = basis.dot(y)
+                return (self.Hs.T.dot(solved) if left else solved), nu
+        solved = basis.dot(coefficients / squares)
+        return (self.Hs.T.dot(solved) if left else solved), nu
 
 
 def _trust_damping(h, squares, reach, share=None):
@@ -160,7 +160,7 @@ def split_task(Hs, rank_tolerance=1e-6, conditioning=1e-1):
     """``TaskSplit`` of H D (l x n): one eigendecomposition of the smaller Gram matrix."""
     l, n = Hs.shape
     left = l < n
-    squares, vectors = _eigh(Hs @ Hs.T if left else Hs.T @ Hs)     # ascending
+    squares, vectors = _eigh(Hs.dot(Hs.T) if left else Hs.T.dot(Hs))     # ascending
     values = squares.tolist()
     top = values[-1]
     if not math.isfinite(sum(values)):                    # NaN or inf in H reach the diagonal of its Gram
