@@ -44,3 +44,20 @@ def test_a_large_drift_is_the_one_that_needs_correcting():
     large = error + H @ velocity * dt + np.array([0.01, 0.0])
     assert large_drift(error, H, velocity, dt, small) is None
     np.testing.assert_allclose(large_drift(error, H, velocity, dt, large), [0.01, 0.0], atol=1e-15)
+
+
+def test_the_correction_leaves_out_the_directions_below_rcond_as_least_squares_does():
+    """The pseudo-inverse is the law's split (one eigendecomposition of the smaller Gram matrix): on
+    rank-deficient and badly scaled H it must be numpy's lstsq with rcond RCOND, which it replaced."""
+    from addon.servo.corrector import RCOND
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        l, n, rank = int(rng.integers(1, 10)), int(rng.integers(2, 19)), int(rng.integers(1, 7))
+        H = rng.normal(size=(l, rank)).dot(rng.normal(size=(rank, n))) * 10.0 ** rng.uniform(-3, 2)
+        H[:, rng.integers(0, n)] *= 1e-4                     # one joint that barely moves the image
+        scale = np.sqrt(rng.uniform(0.1, 4.0, n))
+        residual, velocity, dt = rng.normal(size=l) * 1e-3, rng.normal(size=n), 1 / 24
+        unbounded = np.full(n, 1e12)
+        expected = velocity - scale * np.linalg.lstsq(H * scale, residual / dt, rcond=RCOND)[0]
+        got = corrected_velocity(H, residual, velocity, dt, -unbounded, unbounded, scale)
+        np.testing.assert_allclose(got, expected, rtol=1e-7, atol=1e-9 * np.abs(expected).max())
