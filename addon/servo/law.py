@@ -140,12 +140,12 @@ def _check(H, error, q, dt, limits, weights, feature_velocity):
         raise ServoError(f"the limits are for {limits.size} joints but H has {n} columns")
     if not (math.isfinite(dt) and dt > 0.0):
         raise ServoError(f"the time step must be a positive number, got {dt}")
-    scale = None if weights is None else _weight_scale(weights, n)
+    scale, inverse = (None, None) if weights is None else _weight_scale(weights, n)
     if feature_velocity is not None:
         feature_velocity = np.asarray(feature_velocity, dtype=float)
         if feature_velocity.shape != (l,):
             raise ServoError(f"the feature velocity must be {l} finite numbers")
-    return H, error, q, scale, feature_velocity
+    return H, error, q, scale, inverse, feature_velocity
 
 
 def _non_finite(error, q, feature_velocity):
@@ -157,26 +157,31 @@ def _non_finite(error, q, feature_velocity):
     return ServoError("the step's joint velocity is not a finite number: H is too ill-conditioned to invert")
 
 
-_last_weights = [None, None]      # (the weights' bytes, D = sqrt(w)): a rig passes the same weights every frame
+_known_weights = {}      # the weights' bytes -> (D = sqrt(w), D^-1 with 0 where D is 0): rigs pass the same few
 
 
 def _weight_scale(weights, n):
-    """D = sqrt(w) of checked joint weights (the last one kept: they rarely change between steps)."""
+    """D = sqrt(w) of checked joint weights, and its inverse (0 where D is 0); kept per weights (a crowd of
+    rigs alternates a few: each rig's whole-chain and eye-leading weights)."""
     weights = np.asarray(weights, dtype=float)
     if weights.shape != (n,):
         raise ServoError(f"joint weights must be {n} non-negative numbers")
     key = weights.tobytes()
-    if key == _last_weights[0]:
-        return _last_weights[1]
+    found = _known_weights.get(key)
+    if found is not None:
+        return found
     total = float(_add(weights))
     if not math.isfinite(total) or float(weights.min()) < 0.0:
         raise ServoError(f"joint weights must be {n} non-negative numbers")
     if total == 0.0:
         raise ServoError("every joint has weight 0, so nothing can move")
     scale = np.sqrt(weights)
-    scale.flags.writeable = False                          # shared between steps
-    _last_weights[0], _last_weights[1] = key, scale
-    return scale
+    inverse = np.divide(1.0, scale, out=np.zeros(n), where=scale > 0.0)
+    scale.flags.writeable = inverse.flags.writeable = False      # shared between steps
+    if len(_known_weights) >= 256:
+        _known_weights.clear()
+    found = _known_weights[key] = (scale, inverse)
+    return found
 
 
 #: ``servo_step``'s ``secondary_joints``: the most the projected secondary task is scaled up by
@@ -200,7 +205,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     """
     if limits is None:
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
-    H, error, q, scale, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
+    H, error, q, scale, inverse, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
     n = q.size
     gain = settings.gain                                    # effective_gain: lambda dt <= 1
     if gain * dt > MAX_GAIN_STEP:
@@ -227,7 +232,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         if z.shape != (n,) or not math.isfinite(float(z.sum())):
             raise ServoError(f"the secondary task's velocity must be {n} finite numbers")
         if m < n:                                          # weighted projector D P D^-1 on Ker J1
-            unscaled = z if scale is None else np.divide(z, scale, out=np.zeros(n), where=scale > 0)
+            unscaled = z if scale is None else z * inverse
             projected = split.project(unscaled)
             if scale is not None:
                 projected *= scale
@@ -240,10 +245,14 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     v = candidate.tolist()
     if not math.isfinite(sum(v) + sum(x)):                  # NaN and inf in the error, q or ds/dt end up here
         raise _non_finite(error, q, feature_velocity)
-    rows = limits.check_rows(settings.rho, BOUND_MARGIN)
     method = settings.method
-    within, critical_axes = check_step(v, dt, x, rows)
-    if method == "GRADIENT":                                # the axes past a threshold (eq. 8: elsewhere dh_s/dq = 0)
+    speeds = limits.speeds_only
+    rows = limits.check_rows(settings.rho, BOUND_MARGIN) if speeds is None else None
+    if speeds is not None:                                  # no position limit: only the speeds can bind
+        within, critical_axes = all(-top <= vk <= top for vk, top in zip(v, speeds)), []
+    else:
+        within, critical_axes = check_step(v, dt, x, rows)
+    if method == "GRADIENT" and rows is not None:           # the axes past a threshold (eq. 8: elsewhere dh_s/dq = 0)
         critical_axes = [k for k, (xk, (low, high, *_)) in enumerate(zip(x, rows)) if xk > high or xk < low]
     elif method != "REDUNDANCY":
         critical_axes = []
@@ -268,7 +277,10 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity = primary
     else:
         velocity = primary + secondary
-        within = tested if tested is not None else check_step(velocity.tolist(), dt, x, rows)[0]
+        if tested is not None:
+            within = tested
+        else:
+            within = check_step(velocity.tolist(), dt, x, rows or limits.check_rows(settings.rho, BOUND_MARGIN))[0]
     if within:
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak, gain)
     lower, upper = velocity_bounds(q, limits, dt)
@@ -285,9 +297,9 @@ def _secondary_boost(z, wanted, joints):
     z's (least squares along the projection): only the part of z that the null space can do counts, so
     two eyes whose vergence the task holds are not driven past their centre by the part it cannot do
     (which a factor of |z|^2 / z.p did: a two-frame oscillation of the eyes against the head)."""
-    asked, done = z[joints], wanted[joints]
-    along = float(asked @ done)
-    size = float(done @ done)
+    done = wanted * joints                                 # (the mask as 0 and 1: no indexing)
+    along = float(z.dot(done))
+    size = float(done.dot(done))
     if along <= 0.0 or size <= 0.0:
         return 1.0
     return min(max(along / size, 1.0), MAX_SECONDARY_BOOST)

@@ -75,6 +75,16 @@ class JointLimits:
             found = cache[key] = list(zip(*(a.tolist() for a in columns)))
         return found
 
+    @property
+    def speeds_only(self):
+        """The speed limits as a list when no joint has a finite position limit (a rig without Limit
+        Rotation: only the speeds can bind, and no joint is ever near a limit), else None; cached."""
+        found = self.__dict__.get("_speeds_only", False)
+        if found is False:
+            free = not (np.isfinite(self.lower).any() or np.isfinite(self.upper).any())
+            found = self.__dict__["_speeds_only"] = self.max_velocity.tolist() if free else None
+        return found
+
     def threshold_rows(self, rho):
         """Per joint, the (lower, upper) activation thresholds at rho (eq. 7) as Python floats, cached."""
         key = ("zones", rho)
