@@ -2,7 +2,7 @@
 
     bake frames=250 ours_s=0.031 native_s=0.042 ratio=0.745
     bake rig=rigify case=point frames=250 ours_s=... native_s=... ratio=...
-    bake rig=rigify case=point_parent|sphere_point|polygon frames=250 ... (see ``CASES``)
+    bake rig=rigify case=point_parent|point_child_of|sphere_point|polygon frames=250 ... (see ``CASES``)
 
 * ours: the wall time of ``bpy.ops.eye_servo.bake(frame_start=1, frame_end=250)`` on the
   sample scene of ``sample_scenes/demo.py`` (9-DoF humanoid, eye camera, a POINT target on
@@ -172,12 +172,14 @@ def run(main):
 
 #: Rigify cases (``bake case=... ratio=...`` lines): what the eye must see, and how the target moves.
 #: point: a POINT target on the ball, moved by its own F-Curves (no frame change needed);
-#: point_parent: the same ball, moved by a keyed parent empty (the bake must change frame every frame);
+#: point_parent: the same ball, moved by a keyed parent empty (its world composed from the parent's
+#: F-Curves: no frame change); point_child_of: the ball held by a Child Of constraint to that keyed
+#: empty instead (a constraint: the bake must change frame every frame);
 #: sphere_point: a SPHERE target on the ball (its size at frame 1 kept) and a POINT on a marker 0.25 m
 #: beside it, keyed along with it; polygon: a 0.4 x 0.3 m painting keyed along the ball's path, its
 #: four corners wanted centred at their size at frame 1. Native: Damped Track on the same bones toward
 #: the ball (the painting for polygon).
-CASES = ("point", "point_parent", "sphere_point", "polygon")
+CASES = ("point", "point_parent", "point_child_of", "sphere_point", "polygon")
 
 
 def _camera_view(scene, camera, points):
@@ -191,17 +193,23 @@ def _add_case_targets(built, case):
     from mathutils import Vector
     scene, armature, ball, camera = built.scene, built.armature, built.ball, built.camera
     settings = armature.eye_servo
-    if case == "point_parent":
+    if case in ("point_parent", "point_child_of"):
         from sample_scenes.humanoid import _fcurves
         carrier = bpy.data.objects.new("Carrier", None)
         scene.collection.objects.link(carrier)
-        for curve in _fcurves(ball):          # the ball's keys moved onto its parent
+        for curve in _fcurves(ball):          # the ball's keys moved onto its parent (or its Child Of target)
             for point in curve.keyframe_points:
                 carrier.location[curve.array_index] = point.co[1]
                 carrier.keyframe_insert("location", index=curve.array_index, frame=point.co[0])
         ball.animation_data_clear()
         ball.location = (0.0, 0.0, 0.0)
-        ball.parent = carrier
+        if case == "point_parent":
+            ball.parent = carrier
+        else:
+            constraint = ball.constraints.new("CHILD_OF")
+            constraint.target = carrier
+            constraint.set_inverse_pending = False
+            constraint.inverse_matrix.identity()
     if case == "polygon":
         from sample_scenes.humanoid import _fcurves
         bpy.ops.mesh.primitive_plane_add(size=1.0)

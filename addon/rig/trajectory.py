@@ -1,10 +1,12 @@
 """Objects' world matrices over a frame range from their own F-Curves, without changing frame.
 
 A bake on the chain's own kinematics (``ChainModel``) still needs, every frame, where the
-targets are. When a target moves only by its own action (no constraint, driver, NLA strip,
-physics, or moving parent), its world matrix at frame f is W0 B(f), with B(f) the basis
-T(location) R(rotation) S(scale) (delta transforms included, as Blender composes them) from
-its F-Curves at f and W0 = world B^-1 at the current frame, constant. ``Trajectory`` then
+targets are. When a target moves only by its own action (no constraint, driver, NLA strip or
+physics), its world matrix at frame f is W0 B(f), with B(f) the basis T(location) R(rotation)
+S(scale) (delta transforms included, as Blender composes them) from its F-Curves at f and
+W0 = world B^-1 at the current frame, constant. Under a parent (parent type Object) that itself
+moves so, it is W_parent(f) P B(f), P the object's parent inverse, as Blender solves parenting,
+the parent's W_parent(f) found the same way (a parent chain of any depth). ``Trajectory`` then
 gives every frame's world matrix, and the bake need not call ``scene.frame_set`` per frame.
 
 ``unsupported`` says why an object's motion cannot be computed that way (the caller then
@@ -106,9 +108,17 @@ def unsupported(obj):
         return reason if reason.startswith("'") else f"'{obj.name}' {reason}"
     if any(f.data_path == "rotation_mode" for f in fcurves_of(obj) or ()):
         return f"'{obj.name}' has its rotation mode keyed"
-    if obj.parent is not None and not _is_static(obj.parent, set()):
-        return f"the parent of '{obj.name}' moves"
+    if _moving_parent(obj) is not None:
+        reason = unsupported(obj.parent)          # a parent moved by its own F-Curves is composed
+        if reason:
+            return f"the parent of '{obj.name}' moves otherwise than by its own F-Curves: {reason}"
     return None
+
+
+def _moving_parent(obj):
+    """``obj``'s parent when anything in its transform or its own parents' changes with the frame, else None."""
+    parent = obj.parent
+    return parent if parent is not None and not _is_static(parent, set()) else None
 
 
 def _channel(obj, curves, path, width, frames):
@@ -168,6 +178,37 @@ def basis_matrices(obj, frames):
     return bases
 
 
+def _add_worlds(obj, frames, depsgraph, worlds, now):
+    """Put ``obj``'s world matrices over ``frames`` in ``worlds`` and its world at the current frame in
+    ``now`` (both by name, its moving parents' first); None, or why its motion could not be reproduced.
+    ``obj`` is ``unsupported``-free."""
+    evaluated = obj.evaluated_get(depsgraph)
+    world_now = np.array(evaluated.matrix_world)
+    basis_now = basis_matrices(obj, [depsgraph.scene.frame_current])[0]
+    if np.abs(basis_now - np.array(evaluated.matrix_basis)).max() > CHECK_TOLERANCE:
+        return f"the motion of '{obj.name}' could not be reproduced from its F-Curves"
+    parent = _moving_parent(obj)
+    if parent is None:
+        try:
+            fixed = world_now @ affine_inverse(basis_now)
+        except ZeroDivisionError:
+            return f"'{obj.name}' has a zero scale"
+        worlds[obj.name_full] = fixed @ basis_matrices(obj, frames)
+        now[obj.name_full] = world_now
+        return None
+    if parent.name_full not in now:
+        reason = _add_worlds(parent, frames, depsgraph, worlds, now)
+        if reason:
+            return reason
+    parent_inverse = np.array(obj.matrix_parent_inverse)
+    computed_now = now[parent.name_full] @ parent_inverse @ basis_now
+    if np.abs(computed_now - world_now).max() > CHECK_TOLERANCE:     # Blender solved the parenting otherwise
+        return f"the motion of '{obj.name}' under its parent '{parent.name}' could not be reproduced"
+    worlds[obj.name_full] = worlds[parent.name_full] @ parent_inverse @ basis_matrices(obj, frames)
+    now[obj.name_full] = computed_now
+    return None
+
+
 class Trajectory:
     """World matrices of some objects at every frame of a range, from their own F-Curves."""
 
@@ -183,23 +224,16 @@ class Trajectory:
         ``depsgraph`` shows the scene at the current frame: it gives each object's fixed
         frame W0 and the check of the computed matrices.
         """
-        worlds = {}
+        worlds, now = {}, {}
         for obj in objects:
             if obj.name_full in worlds:
                 continue
             reason = unsupported(obj)
             if reason:
                 return None, reason
-            evaluated = obj.evaluated_get(depsgraph)
-            world_now = np.array(evaluated.matrix_world)
-            basis_now = basis_matrices(obj, [depsgraph.scene.frame_current])[0]
-            try:
-                fixed = world_now @ affine_inverse(basis_now)
-            except ZeroDivisionError:
-                return None, f"'{obj.name}' has a zero scale"
-            if np.abs(basis_now - np.array(evaluated.matrix_basis)).max() > CHECK_TOLERANCE:
-                return None, f"the motion of '{obj.name}' could not be reproduced from its F-Curves"
-            worlds[obj.name_full] = fixed @ basis_matrices(obj, frames)
+            reason = _add_worlds(obj, frames, depsgraph, worlds, now)
+            if reason:
+                return None, reason
         return cls(frames, worlds), None
 
     def world(self, obj, frame):

@@ -24,6 +24,9 @@ V^T (n x n). Then:
 
 A Gram matrix squares the condition number: singular values are resolved down to about 1e-7 of the
 largest, below the default rank tolerance (1e-6) and far below the weak threshold (0.1).
+
+The products are ``ndarray.dot``: on arrays this small it costs half of ``@`` (numpy 1.26: 0.34
+against 0.73 us a matrix-vector product, 0.66 against 1.9 us the 8 x 8 Gram of an 8 x 18 H, measured).
 """
 
 import math

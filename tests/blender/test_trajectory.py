@@ -53,6 +53,25 @@ def moving_objects(scene):
     child = made[1]
     child.parent = parent
     child.matrix_parent_inverse = parent.matrix_world.inverted()
+    # a parent chain that moves by its own keys: a keyed carrier (turning, scaling) under a keyed grandparent
+    grandparent = bpy.data.objects.new("KeyedGrandparent", None)
+    carrier = bpy.data.objects.new("KeyedCarrier", None)
+    for obj in (grandparent, carrier):
+        scene.collection.objects.link(obj)
+    _key(grandparent, "location", 1, (0.0, 0.0, 0.0))
+    _key(grandparent, "location", 40, (0.3, -0.2, 0.1))
+    _key(grandparent, "rotation_euler", 1, (0.0, 0.0, 0.0))
+    _key(grandparent, "rotation_euler", 40, (0.0, 0.0, 0.8))
+    carrier.parent = grandparent
+    carrier.location = (0.2, 0.1, 0.0)
+    _key(carrier, "rotation_euler", 1, (0.1, 0.0, 0.0))
+    _key(carrier, "rotation_euler", 40, (0.6, -0.3, 0.2))
+    _key(carrier, "scale", 1, (1.0, 1.0, 1.0))
+    _key(carrier, "scale", 40, (1.3, 0.8, 1.1))
+    scene.frame_set(17)                                  # a parent inverse taken at another frame than the bake's
+    made[3].parent = carrier
+    made[3].matrix_parent_inverse = carrier.matrix_world.inverted()
+    scene.frame_set(1)
     find_fcurve(made[0], "location", 2).modifiers.new("NOISE").strength = 0.3
     find_fcurve(made[2], "location", 0).keyframe_points[0].interpolation = "BOUNCE"
     return made
@@ -118,7 +137,10 @@ def test_motion_that_needs_the_depsgraph_is_refused(empty_scene):
     _key(mover, "location", 1, (0, 0, 0))
     _key(mover, "location", 20, (1, 0, 0))
     ball.parent = mover
-    assert "parent" in unsupported(ball)
+    assert unsupported(ball) is None                  # a parent moved by its own keys: composed
+    mover.constraints.new("COPY_ROTATION").target = add_ball(scene, (1, 0, 0), name="Other")
+    reason = unsupported(ball)
+    assert "parent" in reason and "constraints" in reason, reason
     ball.parent = None
     constraint = ball.constraints.new("COPY_LOCATION")
     constraint.target = mover
@@ -168,9 +190,16 @@ def _idle_handler(scene, depsgraph=None):
     pass
 
 
-def test_the_bake_without_frame_changes_keys_what_the_bake_with_them_keys(empty_scene):
+@pytest.mark.parametrize("motion", ["own keys", "keyed parent"])
+def test_the_bake_without_frame_changes_keys_what_the_bake_with_them_keys(empty_scene, motion):
     scene = empty_scene
     armature, ball = _moving_ball_rig(scene)
+    if motion == "keyed parent":                   # the ball's keys and a turning, moving parent's
+        carrier = _moving_empty(scene, (0.0, 0.0, 0.0), (0.2, -0.1, -0.2))
+        _key(carrier, "rotation_euler", 1, (0.0, 0.0, 0.0))
+        _key(carrier, "rotation_euler", 60, (0.0, 0.0, 0.2))
+        ball.parent = carrier
+        scene.frame_set(1)
     frames = list(range(1, 61))
     fast, fast_values, fast_errors = _bake_values(scene, armature, frames)
     assert fast.use_model and fast.trajectory is not None and fast.frame_reason is None
