@@ -400,7 +400,9 @@ def ours_bake():
 
 
 def time_ours(rig=SAMPLE, case="point"):
-    """(seconds, printed lines, Bake blocker) of one bake on a fresh scene."""
+    """(seconds, printed lines, Bake blocker, the built scene, each frame's seconds) of one bake on a
+    fresh scene. Each frame's ``Bake.advance`` is timed by a wrapper (its cost, about 0.3 us a frame,
+    is counted in ours)."""
     with captured_stdout() as lines:
         built = build_scene(servo=True, rig=rig, case=case)
         from eye_servo.addon.rig.bake import Bake    # the add-on's own modules, as the operator uses them
@@ -408,12 +410,22 @@ def time_ours(rig=SAMPLE, case="point"):
         blocker = probe.blocker
         FRAME_REASONS[rig.name, case] = probe.frame_reason if blocker is None and probe.trajectory is None else None
         probe.cancel()
-        started = time.perf_counter()
-        result = ours_bake()
-        elapsed = time.perf_counter() - started
+        frame_times, advance, clock = [], Bake.advance, time.perf_counter
+
+        def timed_advance(self):
+            begun = clock()
+            advance(self)
+            frame_times.append(clock() - begun)
+        Bake.advance = timed_advance
+        try:
+            started = time.perf_counter()
+            result = ours_bake()
+            elapsed = time.perf_counter() - started
+        finally:
+            Bake.advance = advance
     if result != {"FINISHED"}:
         raise SystemExit(f"eye_servo.bake returned {result}: {lines}")
-    return elapsed, lines, blocker, built
+    return elapsed, lines, blocker, built, frame_times
 
 
 def time_native(rig=SAMPLE, case="point"):
@@ -580,9 +592,11 @@ class Result:
         self.report = self.blocker = None
         self.ours_curves = self.native_curves = 0
         self.ours_errors = ""
+        self.frame_times = []
         for _ in range(RUNS):          # interleaved: this machine runs faster and slower by spells
-            elapsed, lines, self.blocker, built = time_ours(rig, case)
+            elapsed, lines, self.blocker, built, frame_times = time_ours(rig, case)
             self.ours_times.append(elapsed)
+            self.frame_times.append(frame_times)
             self.report = next((line for line in lines if "Baked" in line), self.report)
             self.ours_curves = fcurve_count(built.armature)
             self.ours_errors = keyed_error(built.armature)
@@ -650,6 +664,11 @@ class Result:
         return dict(start=start, loop=loop, finish=finish, kinematics=kinematics, step=step,
                     frame_set=frame_set)
 
+    def fastest_frame(self):
+        """Seconds: each frame after the first at its fastest over the runs, averaged over the frames."""
+        count = min(len(times) for times in self.frame_times)
+        return sum(min(times[k] for times in self.frame_times) for k in range(1, count)) / max(1, count - 1)
+
     def line(self):
         frames = FRAMES[1] - FRAMES[0] + 1
         rig = "" if self.rig is SAMPLE else f" rig={self.rig.name} case={self.case}"
@@ -670,6 +689,8 @@ class Result:
             "# ours runs (s): " + ", ".join(f"{t:.3f}" for t in self.ours_times)
             + f"; {1000 * self.ours / frames:.2f} ms/frame; {self.ours_curves} F-Curves on the armature",
             f"# ours: keyed image error {self.ours_errors} (the bake did servo)",
+            f"# ours: each frame after the first at its fastest over the {RUNS} runs, averaged: "
+            f"{1e6 * self.fastest_frame():.1f} us a frame (less moved by the machine's spells than the totals)",
             "# native runs (s): " + ", ".join(f"{t:.3f}" for t in self.native_times)
             + f"; {1000 * self.native / frames:.2f} ms/frame; {self.native_curves} F-Curves on the armature",
             f"# native: {self.rig.track_text()}; nla.bake visual keying, those bones selected, all channel types",
