@@ -39,7 +39,7 @@ from .numbers import check_settings
 from .paths import bone_path
 from .pose import ChainState
 from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
-from .trajectory import TRANSFORM_PATHS, animation_reason, unsupported
+from .trajectory import TRANSFORM_PATHS, animation_reason, moving_parent, unsupported
 
 
 class StepOutcome(NamedTuple):
@@ -286,6 +286,8 @@ class RigSession:
         reason = unsupported(armature)
         if reason:
             return reason
+        if moving_parent(armature) is not None:      # (a target may ride such a parent: the chain's root may not)
+            return f"the parent of the armature '{armature.name}' moves"
         bones = armature.data.bones
         ancestors = []
         bone = bones[chain.bones[0]].parent

@@ -108,14 +108,14 @@ def unsupported(obj):
         return reason if reason.startswith("'") else f"'{obj.name}' {reason}"
     if any(f.data_path == "rotation_mode" for f in fcurves_of(obj) or ()):
         return f"'{obj.name}' has its rotation mode keyed"
-    if _moving_parent(obj) is not None:
+    if moving_parent(obj) is not None:
         reason = unsupported(obj.parent)          # a parent moved by its own F-Curves is composed
         if reason:
             return f"the parent of '{obj.name}' moves otherwise than by its own F-Curves: {reason}"
     return None
 
 
-def _moving_parent(obj):
+def moving_parent(obj):
     """``obj``'s parent when anything in its transform or its own parents' changes with the frame, else None."""
     parent = obj.parent
     return parent if parent is not None and not _is_static(parent, set()) else None
@@ -187,7 +187,7 @@ def _add_worlds(obj, frames, depsgraph, worlds, now):
     basis_now = basis_matrices(obj, [depsgraph.scene.frame_current])[0]
     if np.abs(basis_now - np.array(evaluated.matrix_basis)).max() > CHECK_TOLERANCE:
         return f"the motion of '{obj.name}' could not be reproduced from its F-Curves"
-    parent = _moving_parent(obj)
+    parent = moving_parent(obj)
     if parent is None:
         try:
             fixed = world_now @ affine_inverse(basis_now)

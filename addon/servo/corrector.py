@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from .errors import ServoError
 from .split import split_task
 
 #: the drift, relative to the error before the step, above which the step is corrected (the tests'
@@ -51,5 +52,9 @@ def corrected_velocity(H, residual, velocity, dt, lower, upper, scale=None):
     d = np.ones(H.shape[1]) if scale is None else np.asarray(scale, dtype=float)
     # (H D)^+ r / dt by the law's split (one eigendecomposition of the smaller Gram matrix), the
     # directions below RCOND x the largest singular value left out, as lstsq's rcond would
-    y, _ = split_task(H * d, RCOND, RCOND).solve(np.asarray(residual, dtype=float) / dt)
-    return np.clip(np.asarray(velocity, dtype=float) - d * y, lower, upper)
+    velocity = np.asarray(velocity, dtype=float)
+    try:
+        y, _ = split_task(H * d, RCOND, RCOND).solve(np.asarray(residual, dtype=float) / dt)
+    except ServoError:                      # H D zero (or not finite): no motion undoes the drift
+        return np.clip(velocity, lower, upper)
+    return np.clip(velocity - d * y, lower, upper)

@@ -136,13 +136,17 @@ def _trust_damping(h, squares, reach, share=None):
     reach2 = reach * reach
     if sum(a / (b * b) for a, b in zip(a2, squares)) <= reach2:
         return 0.0, 0.0
+    # a direction with t = 0 moves only joints that do not count toward the reach (a root's translation):
+    # it is never damped. None left (or a NaN in h, which the step's sum then refuses): no damping.
+    alone = [(math.sqrt(a) / reach - b) / w for a, b, w in zip(a2, squares, t2) if w > 0.0]
+    if not alone or not math.isfinite(sum(alone)):
+        return 0.0, 0.0
     if len(h) == 1:                                        # one weak direction: |t h| / (s + nu t^2) = reach
-        w = t2[0]
-        nu = (math.sqrt(a2[0]) / reach - squares[0]) / w
-        return nu, [nu * w]
+        nu = alone[0]
+        return nu, [nu * t2[0]]
     # each direction alone would need nu_i = (t |h| / reach - s) / t^2; the largest is a lower bound of
     # nu (the whole is longer than any part), where the iteration (monotone from below) may start
-    nu = max(0.0, max((math.sqrt(a) / reach - b) / w for a, b, w in zip(a2, squares, t2) if w > 0.0))
+    nu = max(0.0, max(alone))
     limit = reach * (1.0 + 1e-6)
     for _ in range(30):
         size2 = slope = 0.0

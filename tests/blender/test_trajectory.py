@@ -347,3 +347,27 @@ def test_a_motion_the_rules_miss_is_caught_by_the_depsgraph_check(empty_scene, m
     bake.cancel()
     assert bake.trajectory is None and "otherwise than its F-Curves say" in bake.frame_reason, bake.frame_reason
     assert scene.frame_current == 1
+
+
+def test_a_rig_whose_parent_moves_by_its_keys_changes_frame_and_sees_what_it_keys(empty_scene):
+    """A target may ride a parent keyed on its own F-Curves without frame changes; the chain's root may
+    not. The parent goes there and back between the guard's two frames, so only the rule sees it."""
+    from addon.rig.session import RigSession
+    scene = empty_scene
+    armature, ball = _moving_ball_rig(scene)
+    carrier = bpy.data.objects.new("RigCarrier", None)
+    scene.collection.objects.link(carrier)
+    for frame, x in ((1, 0.0), (15, 0.4), (30, 0.0), (60, 0.0)):
+        _key(carrier, "location", frame, (x, 0.0, 0.0))
+    armature.parent = carrier
+    scene.frame_set(1)
+    assert "parent of the armature" in (RigSession(armature, scene).root_motion() or "")
+    frames = list(range(1, 61))
+    bake, values, errors = _bake_values(scene, armature, frames)
+    assert bake.trajectory is None and "parent of the armature" in bake.frame_reason, bake.frame_reason
+    # the keyed error is what Blender shows at the frame where the parent is farthest away
+    scene.frame_set(15)
+    session = RigSession(armature, scene)
+    seen = session.step(session.read_state(), bpy.context.evaluated_depsgraph_get(), 0.0).error
+    assert abs(float(np.linalg.norm(seen)) - errors[14]) < 1e-4, (np.linalg.norm(seen), errors[14])
+    assert errors[-1] < 0.01

@@ -61,3 +61,10 @@ def test_the_correction_leaves_out_the_directions_below_rcond_as_least_squares_d
         expected = velocity - scale * np.linalg.lstsq(H * scale, residual / dt, rcond=RCOND)[0]
         got = corrected_velocity(H, residual, velocity, dt, -unbounded, unbounded, scale)
         np.testing.assert_allclose(got, expected, rtol=1e-7, atol=1e-9 * np.abs(expected).max())
+
+
+def test_a_task_the_joints_cannot_move_leaves_the_velocity_as_it_is():
+    # as lstsq did: H D zero (no joint moves the image) gives no correction, within the box
+    velocity = np.array([0.5, -2.0, 0.1])
+    got = corrected_velocity(np.zeros((2, 3)), np.array([1e-3, 0.0]), velocity, 1 / 24, np.full(3, -1.0), np.ones(3))
+    np.testing.assert_array_equal(got, [0.5, -1.0, 0.1])

@@ -140,6 +140,12 @@ def test_weights_choose_which_joints_move():
     (lambda: servo_step(np.eye(2, 5), np.ones(2), np.zeros(5), DT, feature_velocity=[0.0, np.nan]), "feature velocity"),
     (lambda: servo_step(np.eye(2, 5), np.ones(2), np.zeros(5), DT, feature_velocity=[0.0]), "feature velocity"),
     (lambda: servo_step(np.eye(2, 5), np.ones(2), np.zeros(5), DT, weights=[1, 1, np.nan, 1, 1]), "weights"),
+    # a weak direction that moves only joints the reach does not count (a root's translation), a NaN error
+    (lambda: servo_step([[1, 0], [0, 0.01]], [0, np.nan], np.zeros(2), DT, reach_weights=[1, 0]), "NaN"),
+    (lambda: servo_step([[1, 0], [0, 0.01]], [0, np.inf], np.zeros(2), DT, reach_weights=[1, 0]), "NaN"),
+    (lambda: servo_step(np.diag([1, 0.01, 0.02]), [0, np.nan, 0], np.zeros(3), DT, reach_weights=[1, 0, 0]), "NaN"),
+    (lambda: servo_step([[1, 0], [0, 0.01]], [0, 0.1], np.zeros(2), DT, reach_weights=[1, 0],
+                        feature_velocity=[0, np.nan]), "feature velocity"),
     (lambda: servo_step(np.ones((2, 5)), np.ones(2), np.zeros(5), 0.0), "time step"),
     (lambda: servo_step(np.ones((2, 5)), np.ones(2), np.zeros(5), DT, weights=np.zeros(5)), "weight 0"),
     (lambda: JointLimits.make([1.0], [0.0]), "greater than the maximum"),
