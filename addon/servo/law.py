@@ -207,9 +207,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         limits = JointLimits.unlimited(np.shape(H)[1] if np.ndim(H) == 2 else 0)
     H, error, q, scale, inverse, feature_velocity = _check(H, error, q, dt, limits, weights, feature_velocity)
     n = q.size
-    gain = settings.gain                                    # effective_gain: lambda dt <= 1
-    if gain * dt > MAX_GAIN_STEP:
-        gain = MAX_GAIN_STEP / dt
+    gain = effective_gain(settings.gain, dt)                # lambda dt <= 1
     Hs = H if scale is None else H * scale
     rate = error * -gain
     if feature_velocity is not None:
@@ -246,13 +244,13 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     if not math.isfinite(sum(v) + sum(x)):                  # NaN and inf in the error, q or ds/dt end up here
         raise _non_finite(error, q, feature_velocity)
     method = settings.method
+    rows = limits.check_rows(settings.rho, BOUND_MARGIN)
     speeds = limits.speeds_only
-    rows = limits.check_rows(settings.rho, BOUND_MARGIN) if speeds is None else None
-    if speeds is not None:                                  # no position limit: only the speeds can bind
-        within, critical_axes = all(-top <= vk <= top for vk, top in zip(v, speeds)), []
-    else:
+    if speeds is None:
         within, critical_axes = check_step(v, dt, x, rows)
-    if method == "GRADIENT" and rows is not None:           # the axes past a threshold (eq. 8: elsewhere dh_s/dq = 0)
+    else:                                                   # no position limit: only the speeds can bind
+        within, critical_axes = all(-top <= vk <= top for vk, top in zip(v, speeds)), []
+    if method == "GRADIENT":                                # the axes past a threshold (eq. 8: elsewhere dh_s/dq = 0)
         critical_axes = [k for k, (xk, (low, high, *_)) in enumerate(zip(x, rows)) if xk > high or xk < low]
     elif method != "REDUNDANCY":
         critical_axes = []
@@ -277,10 +275,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity = primary
     else:
         velocity = primary + secondary
-        if tested is not None:
-            within = tested
-        else:
-            within = check_step(velocity.tolist(), dt, x, rows or limits.check_rows(settings.rho, BOUND_MARGIN))[0]
+        within = tested if tested is not None else check_step(velocity.tolist(), dt, x, rows)[0]
     if within:
         return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak, gain)
     lower, upper = velocity_bounds(q, limits, dt)
