@@ -1,5 +1,8 @@
 """The frame-change, render and file-load handlers (registered by the add-on, removed on unregister).
 
+The live servo runs in ``frame_change_post`` (after Blender evaluates the frame) and, for rigs whose
+coming frame is predicted, in ``frame_change_pre`` (``rig/live.py``).
+
 Rendering never changes the scene: from a render's start (``render_init``) to its end
 (``render_complete`` or ``render_cancel``) the live servo stays off, whether the render is a job
 of the window (``is_job_running``) or a script's ``render.render(animation=True)``, which is not.
@@ -36,6 +39,27 @@ _rendering = False
 
 
 @persistent
+def eye_servo_frame_change_pre(scene, depsgraph=None):
+    """frame_change_pre: step the live rigs whose coming frame is predicted (``rig/prediction.py``), so
+    Blender evaluates the frame once; never raises, never recurses, skips render jobs."""
+    global _busy
+    if _busy or _rendering:
+        return
+    try:
+        if bpy.app.is_job_running("RENDER"):
+            return
+    except Exception:
+        return
+    _busy = True
+    try:
+        live.on_frame_change_pre(scene)
+    except Exception as exc:      # on_frame_change_pre already catches per rig; this is the last guard
+        print(f"Eye Servo: frame handler: {type(exc).__name__}: {exc}")
+    finally:
+        _busy = False
+
+
+@persistent
 def eye_servo_render_started(*_args):
     """render_init (and render_pre): a render runs; the live servo stays off until it ends."""
     global _rendering
@@ -59,7 +83,8 @@ def eye_servo_load_post(*_args):
 
 def _handlers():
     h = bpy.app.handlers
-    return ((h.frame_change_post, eye_servo_frame_change), (h.load_post, eye_servo_load_post),
+    return ((h.frame_change_pre, eye_servo_frame_change_pre), (h.frame_change_post, eye_servo_frame_change),
+            (h.load_post, eye_servo_load_post),
             (h.render_init, eye_servo_render_started), (h.render_pre, eye_servo_render_started),
             (h.render_complete, eye_servo_render_ended), (h.render_cancel, eye_servo_render_ended))
 

@@ -9,6 +9,12 @@ state is saved on the rig every frame; jumping to the scene's start resets it). 
 to the rig's ``status`` (and the console once per message); the handler never raises.
 Rigs a bake is stepping (``baking``) are left alone. Every rig, whatever its targets, is one
 general step a frame (``RigSession.step``), as in a bake.
+
+A rig whose inputs at the coming frame are known without evaluating it (its own kinematics, a fixed
+root, targets moved by their own F-Curves: ``prediction.py``) takes that step in
+``frame_change_pre`` (``on_frame_change_pre``), so that Blender evaluates the frame once, with the
+new pose; ``frame_change_post`` then checks the prediction against Blender's evaluation and, if it
+does not hold, puts the pose back and serves the rig after the evaluation from then on.
 """
 
 import math
@@ -18,6 +24,7 @@ import numpy as np
 from .errors import RigError
 from .keys import replace_channel_keys, replace_keys
 from .paths import property_path
+from .prediction import Prediction
 from .session import RigSession, frame_time_step, gain_note
 
 ERROR_PROPERTY = "eye_servo_error"
@@ -26,19 +33,27 @@ ERROR_PROPERTY = "eye_servo_error"
 class LiveRig:
     """What the handler remembers of one live rig between frames."""
 
-    def __init__(self, session, state, frame, signature):
+    def __init__(self, session, state, frame, signature, scene):
         self.session = session
         self.use_model = session.model_blocker() is None
         self.state = state
         self.frame = frame
         self.signature = signature
+        self.scene = scene.as_pointer()
         self.previous_channels = None
         self.perception = None         # passive perception (behavior.Perception) when it is on
         self.rest_q = state.q.copy()   # where passive perception rests: the pose it started from
+        self.prediction = None         # its targets over the scene's range, when it is served before evaluation
+        self.served = None             # (frame, state before the step) of the step taken in frame_change_pre
 
 
 _rigs = {}
 _reported = {}
+#: Rigs (``as_pointer``) whose prediction failed, with the settings' signature it failed with: they are
+#: served after Blender's evaluation until their settings change.
+_unpredictable = {}
+#: Whether rigs may be served before Blender evaluates the frame (``prediction.py``); False: always after.
+PREDICT = True
 #: Armatures a bake is stepping now (``as_pointer``): the handler leaves them alone, or every
 #: ``frame_set`` of the bake would also servo (and write) them live.
 baking = set()
@@ -48,6 +63,7 @@ def reset():
     """Forget every live rig and every bake in progress (file load, unregister)."""
     _rigs.clear()
     _reported.clear()
+    _unpredictable.clear()
     baking.clear()
 
 
@@ -110,6 +126,15 @@ def servo_live_rig(armature, scene, depsgraph):
     key = armature.as_pointer()
     frame = scene.frame_current
     entry = _rigs.get(key)
+    if entry is not None and entry.served is not None:
+        served, before = entry.served
+        entry.served = None
+        if served == frame and entry.prediction.holds(depsgraph, frame, entry.session):
+            return _notes(entry, frame_time_step(scene))       # stepped before the evaluation, as predicted
+        before.write()                                         # not as predicted: the pose back, served after from now on
+        _unpredictable[key] = entry.signature
+        del _rigs[key]
+        entry = None
     signature = settings_signature(armature)
     advancing = entry is not None and entry.signature == signature and frame == entry.frame + max(1, scene.frame_step)
     if not advancing:
@@ -117,7 +142,7 @@ def servo_live_rig(armature, scene, depsgraph):
         session.freeze_targets()                          # (their settings are in the signature)
         state = session.read_state()
         outcome = session.step(state, depsgraph, 0.0)
-        entry = _rigs[key] = LiveRig(session, state, frame, signature)
+        entry = _rigs[key] = LiveRig(session, state, frame, signature, scene)
         if settings.behavior.enabled:
             from .behavior import Perception, reset as reset_behavior
             if frame == scene.frame_start:
@@ -125,8 +150,17 @@ def servo_live_rig(armature, scene, depsgraph):
             entry.perception = Perception(settings, session.intrinsics, frame_time_step(scene))
             if entry.perception.warning:                  # damaged stored state: reset (the Status says so)
                 reset_behavior(settings.behavior)
+        if PREDICT and _unpredictable.get(key) != signature:
+            entry.prediction = Prediction.build(session, scene, depsgraph)[0]
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return _notes(entry, frame_time_step(scene))
+    return _advance(entry, armature, scene, depsgraph, frame)
+
+
+def _advance(entry, armature, scene, depsgraph, frame, primitives=None):
+    """One step of a live rig to ``frame`` (the targets ``primitives`` when predicted, else read from
+    ``depsgraph``): the pose written, the error shown, the frame keyed when recording."""
+    settings = armature.eye_servo
     session = entry.session
     use_model = entry.use_model
     dt = frame_time_step(scene)
@@ -134,7 +168,7 @@ def servo_live_rig(armature, scene, depsgraph):
         entry.state.write()
         depsgraph.update()
     outcome = session.step(entry.state, depsgraph, dt, use_model=use_model, select=entry.perception,
-                           rest_q=entry.rest_q)
+                           rest_q=entry.rest_q, primitives=primitives)
     entry.state, error, labels = outcome.state, outcome.error, outcome.labels
     entry.frame = frame
     entry.state.write()
@@ -144,6 +178,38 @@ def servo_live_rig(armature, scene, depsgraph):
     if settings.record:
         entry.previous_channels = key_frame(armature, entry.state, frame, error, labels, entry.previous_channels)
     return _notes(entry, dt)
+
+
+def on_frame_change_pre(scene):
+    """Step the live rigs of ``scene`` whose targets at the coming frame are predicted (``prediction.py``)
+    before Blender evaluates it; never raises (a rig that fails here is served after the evaluation).
+    Nothing is read from the depsgraph here (it still shows the last frame): the targets come from the
+    prediction, the chain from its own kinematics, its root as last seen (checked after the evaluation)."""
+    frame = scene.frame_current
+    advance = max(1, scene.frame_step)
+    here = scene.as_pointer()
+    for key, entry in list(_rigs.items()):
+        prediction = entry.prediction
+        if prediction is None or entry.scene != here or entry.frame + advance != frame or key in baking:
+            continue
+        primitives = prediction.placed_at(frame)
+        if primitives is None:
+            continue
+        before = entry.state
+        try:
+            armature = entry.session.armature
+            if not armature.eye_servo.live or settings_signature(armature) != entry.signature:
+                continue                                  # (the post handler starts it again, or leaves it)
+            session = entry.session
+            session.static_root = True                    # (the root is checked after the evaluation: ``holds``)
+            try:
+                _advance(entry, armature, scene, None, frame, primitives)
+            finally:
+                session.static_root = False
+            entry.served = (frame, before)
+        except Exception:                                 # (a deleted rig, bad input): the post handler says why
+            entry.prediction, entry.served = None, None
+            entry.state, entry.frame = before, frame - advance
 
 
 def _notes(entry, dt):

@@ -116,7 +116,7 @@ def _depends_on(obj, armature, chain_bones, seen=None):
     return _depends_on(parent, armature, chain_bones, seen)
 
 
-def _animated_paths(armature):
+def animated_paths(armature):
     """Data paths the armature's animation drives: its action, its enabled NLA strips, its drivers."""
     paths = {fcurve.data_path for fcurve in fcurves_of(armature) or ()}
     anim_data = armature.animation_data
@@ -294,7 +294,7 @@ class RigSession:
         while bone is not None:
             ancestors.append(bone.name)
             bone = bone.parent
-        animated = _animated_paths(armature)
+        animated = animated_paths(armature)
         if any(path in TRANSFORM_PATHS for path in animated):
             return f"the armature '{armature.name}' is animated"
         for name in ancestors:
@@ -330,7 +330,7 @@ class RigSession:
         for camera in self.chain.cameras:
             if any(not c.mute for c in camera.constraints) or camera_moves(camera):
                 return f"the eye camera '{camera.name}' moves on its bone"     # the model keeps its offset fixed
-        animated = _animated_paths(self.armature)
+        animated = animated_paths(self.armature)
         for between in carriers(self.armature, self.chain):
             for name in between:
                 if any(path.startswith(bone_path(name)) for path in animated) \
@@ -385,14 +385,22 @@ class RigSession:
             self.model = ChainModel(self.chain, armature_world, parent_matrix, matrices,
                                     evaluated_cameras(self.chain, depsgraph), locations, scales)
         if not self.static_root:
-            armature = self.chain.armature.evaluated_get(depsgraph)
-            parent = armature.pose.bones[self.chain.bones[0]].parent
-            seen = (armature.matrix_world, parent.matrix if parent is not None else None)
-            last = self._root_seen
-            if last is None or seen[0] != last[0] or seen[1] != last[1]:     # (mathutils: no arrays when unchanged)
+            seen = self.root_seen(depsgraph)
+            if seen is not None:
                 self._root_seen = tuple(None if m is None else m.copy() for m in seen)
                 self.model.update_root(*evaluated_root(self.chain, depsgraph))
         return self.model
+
+    def root_seen(self, depsgraph):
+        """None when the depsgraph shows the chain's root (the armature's world matrix, the root's parent
+        pose) as the model was last given it, else what it shows (mathutils matrices)."""
+        armature = self.chain.armature.evaluated_get(depsgraph)
+        parent = armature.pose.bones[self.chain.bones[0]].parent
+        seen = (armature.matrix_world, parent.matrix if parent is not None else None)
+        last = self._root_seen
+        if last is None or seen[0] != last[0] or seen[1] != last[1]:     # (mathutils: no arrays when unchanged)
+            return seen
+        return None
 
     def _views(self, state, depsgraph, use_model):
         """Per eye camera: (J, R_wc, origin)."""

@@ -168,3 +168,136 @@ def test_a_target_edited_during_playback_is_servoed_from_the_next_frame(empty_sc
     for frame in range(40, 80):
         scene.frame_set(frame)
     assert np.max(np.abs(view_fraction(scene, camera, ball) - (0.6, 0.45))) < 1e-3
+
+
+def _registered(name):
+    """A module of the registered add-on (the one whose handlers run), e.g. ``rig.live``."""
+    import importlib
+    return importlib.import_module(f"eye_servo.addon.{name}")
+
+
+def _keyed_ball(ball, start=(0.35, -1.5, 1.9), end=(-0.25, -1.6, 1.7), frames=(1, 40)):
+    for frame, place in zip(frames, (start, end)):
+        ball.location = place
+        ball.keyframe_insert("location", frame=frame)
+    ball.users_scene[0].frame_set(frames[0])
+
+
+def _played_through(scene, armature, camera, ball, frames, predict):
+    """(poses, error norms, Blender's view of the ball) at each frame of ``frames`` played from the first,
+    the rig served before the evaluation when it can (``predict``) or always after it."""
+    from addon.rig import live
+    live.reset()
+    live.PREDICT = predict
+    try:
+        poses, errors, views = [], [], []
+        for frame in frames:
+            scene.frame_set(frame)
+            poses.append(pose_of(armature))
+            errors.append(armature.eye_servo.error_norm)
+            views.append(view_fraction(scene, camera, ball))
+        return np.array(poses), np.array(errors), np.array(views)
+    finally:
+        live.PREDICT = True
+
+
+def _count_holds(monkeypatch):
+    """The frames whose step before the evaluation was confirmed after it (``Prediction.holds``)."""
+    prediction = _registered("rig.prediction")
+    confirmed = []
+    original = prediction.Prediction.holds
+
+    def counted(self, depsgraph, frame, session):
+        held = original(self, depsgraph, frame, session)
+        if held:
+            confirmed.append(frame)
+        return held
+    monkeypatch.setattr(prediction.Prediction, "holds", counted)
+    return confirmed
+
+
+def test_a_rig_served_before_the_evaluation_moves_as_one_served_after_it(empty_scene, monkeypatch):
+    """Targets keyed on their own F-Curves, a fixed root: the live step runs in frame_change_pre from the
+    predicted places (one evaluation a frame); the poses, the errors and what Blender shows are those of the
+    step taken after the evaluation."""
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    _keyed_ball(ball)
+    start = pose_of(armature)
+    armature.eye_servo.live = True
+    frames = range(1, 51)
+    after = _played_through(scene, armature, camera, ball, frames, predict=False)
+    for bone in armature.pose.bones:                          # the pose it started from, for the second play
+        bone.rotation_quaternion, bone.rotation_euler = (1, 0, 0, 0), (0, 0, 0)
+        bone.rotation_axis_angle = (0, 0, 1, 0)
+    np.testing.assert_allclose(pose_of(armature), start)
+    confirmed = _count_holds(monkeypatch)
+    before = _played_through(scene, armature, camera, ball, frames, predict=True)
+    assert confirmed == list(frames[1:])                      # every played frame was stepped before its evaluation
+    for ours, theirs in zip(before, after):
+        np.testing.assert_allclose(ours, theirs, atol=2e-5)
+    poses, errors, views = before
+    assert errors[-1] < 0.05 * errors[1]
+    # the error it keyed is what Blender shows after its one evaluation of the frame
+    np.testing.assert_allclose(errors[-1], np.linalg.norm(views[-1] - 0.5), atol=1e-4)
+
+
+def test_a_target_keyed_anew_while_playing_is_caught_after_the_evaluation(empty_scene, monkeypatch):
+    """The prediction is checked against Blender's evaluation every frame: a key moved during playback makes
+    the rig go back to its pose before that step and be served after the evaluation from then on."""
+    live = _registered("rig.live")
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    _keyed_ball(ball)
+    armature.eye_servo.live = True
+    confirmed = _count_holds(monkeypatch)
+    live.reset()
+    for frame in range(1, 21):
+        scene.frame_set(frame)
+    assert confirmed == list(range(2, 21))
+    held = pose_of(armature)
+    ball.location = (0.6, -1.4, 2.0)
+    ball.keyframe_insert("location", frame=21)                # a new key: the predicted place is wrong now
+    scene.frame_set(21)
+    assert confirmed == list(range(2, 21))                    # frame 21 not confirmed
+    np.testing.assert_allclose(pose_of(armature), held, atol=1e-6)    # back as before the step (then measured only)
+    assert armature.as_pointer() in live._unpredictable
+    for frame in range(22, 60):
+        scene.frame_set(frame)
+    assert confirmed == list(range(2, 21))                    # served after the evaluation from then on
+    assert armature.eye_servo.status == ""
+    view = view_fraction(scene, camera, ball)
+    np.testing.assert_allclose(armature.eye_servo.error_norm, np.linalg.norm(view - 0.5), atol=1e-4)
+    assert np.linalg.norm(view - 0.5) < 1e-2
+
+
+def test_rigs_whose_coming_frame_is_not_known_are_served_after_the_evaluation(empty_scene):
+    """A target held by a constraint, a rig that records, a chain bone keyed: no prediction (each says why)."""
+    Prediction = _registered("rig.prediction").Prediction
+    RigSession = _registered("rig.session").RigSession
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    _keyed_ball(ball)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+
+    def why():
+        session = RigSession(armature, scene)
+        session.freeze_targets()
+        session.step(session.read_state(), depsgraph, 0.0)
+        return Prediction.build(session, scene, depsgraph)
+
+    prediction, reason = why()
+    assert prediction is not None and reason is None, reason
+    armature.eye_servo.record = True
+    assert why() == (None, "it records keys")
+    armature.eye_servo.record = False
+    armature.pose.bones["neck"].keyframe_insert("rotation_quaternion", frame=1)
+    assert why() == (None, "bone 'neck' of the chain is animated")
+    armature.animation_data_clear()
+    holder = bpy.data.objects.new("Holder", None)
+    scene.collection.objects.link(holder)
+    constraint = ball.constraints.new("COPY_LOCATION")
+    constraint.target = holder
+    bpy.context.view_layer.update()
+    prediction, reason = why()
+    assert prediction is None and "'Ball' has constraints" in reason

@@ -1,0 +1,101 @@
+"""A live rig served before Blender evaluates the frame: one evaluation a played frame, not two.
+
+A live rig servoed in ``frame_change_post`` makes Blender evaluate every played frame twice: once
+for the frame, once more for the pose the servo wrote then. When nothing the step reads needs the
+first evaluation, the step can run in ``frame_change_pre`` instead and Blender evaluates the frame
+once, with the new pose in it. That holds when:
+
+* the chain runs on its own kinematics (``ChainModel``) and its root and eye camera never move
+  (``RigSession.root_motion``), and no animation drives the chain's own channels (it would replace
+  the pose written before the frame is evaluated);
+* every target moves by its own F-Curves alone (``trajectory.py``): its place at the coming frame
+  is then computed from them, as a bake computes it, over the scene's frame range once;
+* nothing else may move things on a frame change (no other add-on's frame handlers, no time
+  remapping), and the rig neither records keys nor runs passive perception (their state is the
+  post handler's).
+
+The prediction is checked once the frame is evaluated (``Prediction.holds``, from
+``frame_change_post``): every target's world matrix against Blender's, within
+``trajectory.CHECK_TOLERANCE``, and the chain's root. When they differ (a key edited during
+playback, a motion the rules did not foresee), the live handler puts the pose back as it was
+before the step and serves that rig after the evaluation from then on.
+"""
+
+import numpy as np
+
+from .paths import bone_path
+from .session import animated_paths
+from .trajectory import CHECK_TOLERANCE, Trajectory, foreign_frame_handlers
+
+
+def scene_frames(scene):
+    """The frames playback loops over: the preview range when it is on, else the scene's."""
+    if scene.use_preview_range:
+        return range(scene.frame_preview_start, scene.frame_preview_end + 1)
+    return range(scene.frame_start, scene.frame_end + 1)
+
+
+def prediction_blocker(session, scene):
+    """None when the rig's inputs at the coming frame follow without evaluating it (but for its
+    targets' F-Curves, which ``Prediction.build`` tries), else why not."""
+    settings = session.settings
+    if settings.record:
+        return "it records keys"
+    if settings.behavior.enabled:
+        return "passive perception is on"
+    reason = session.model_blocker()
+    if reason:
+        return reason
+    foreign = foreign_frame_handlers()
+    if foreign:
+        return f"other frame-change handlers may move things ({', '.join(foreign)})"
+    if scene.render.frame_map_old != scene.render.frame_map_new:
+        return "the scene remaps time (Time Stretching)"
+    reason = session.root_motion()
+    if reason:
+        return reason
+    animated = animated_paths(session.armature)
+    for name in session.chain.bones:
+        prefix = bone_path(name)
+        if any(path.startswith(prefix) for path in animated):
+            return f"bone '{name}' of the chain is animated"
+    return None
+
+
+class Prediction:
+    """The targets of one live rig at every frame of the scene's range, placed from their F-Curves."""
+
+    def __init__(self, trajectory, placed, objects):
+        self.trajectory = trajectory
+        self.objects = objects
+        self._placed = dict(zip(trajectory.frames, placed))
+
+    @classmethod
+    def build(cls, session, scene, depsgraph):
+        """(Prediction, None), or (None, why the rig is served after the evaluation). ``depsgraph``
+        shows the scene at its current frame (the check of the computed places)."""
+        reason = prediction_blocker(session, scene)
+        if reason:
+            return None, reason
+        frames = scene_frames(scene)
+        if not len(frames):
+            return None, "the scene's frame range is empty"
+        reader = session.reader
+        trajectory, reason = Trajectory.build(reader.objects, list(frames), depsgraph)
+        if reason:
+            return None, reason
+        session.ensure_model(depsgraph)          # the chain's model and its root as seen now (the steps before evaluation)
+        return cls(trajectory, reader.along(trajectory.worlds), reader.objects), None
+
+    def placed_at(self, frame):
+        """The targets as placed at ``frame`` (``TargetReader.at``'s primitives), or None outside the range."""
+        return self._placed.get(frame)
+
+    def holds(self, depsgraph, frame, session):
+        """True when Blender's evaluation of ``frame`` shows the targets where they were predicted and
+        the chain's root where the model has it."""
+        for obj in self.objects:
+            world = np.array(obj.evaluated_get(depsgraph).matrix_world)
+            if float(np.abs(world - self.trajectory.world(obj, frame)).max()) > CHECK_TOLERANCE:
+                return False
+        return session.root_seen(depsgraph) is None
