@@ -17,9 +17,8 @@ _busy = False
 _rendering = False
 
 
-@persistent
-def eye_servo_frame_change(scene, depsgraph=None):
-    """frame_change_post: servo the live rigs; never raises, never recurses, skips render jobs."""
+def _guarded(serve):
+    """Run ``serve()`` unless a handler call is already running (no recursion) or a render is: never raises."""
     global _busy
     if _busy or _rendering:
         return
@@ -30,33 +29,25 @@ def eye_servo_frame_change(scene, depsgraph=None):
         return
     _busy = True
     try:
-        live.on_frame_change(scene, depsgraph if depsgraph is not None else bpy.context.evaluated_depsgraph_get())
-    except Exception as exc:      # on_frame_change already catches per rig; this is the last guard
+        serve()
+    except Exception as exc:      # the live handler already catches per rig; this is the last guard
         print(f"Eye Servo: frame handler: {type(exc).__name__}: {exc}")
     finally:
         _busy = False
-_rendering = False
+
+
+@persistent
+def eye_servo_frame_change(scene, depsgraph=None):
+    """frame_change_post: servo the live rigs; never raises, never recurses, skips render jobs."""
+    _guarded(lambda: live.on_frame_change(scene, depsgraph if depsgraph is not None
+                                          else bpy.context.evaluated_depsgraph_get()))
 
 
 @persistent
 def eye_servo_frame_change_pre(scene, depsgraph=None):
     """frame_change_pre: step the live rigs whose coming frame is predicted (``rig/prediction.py``), so
     Blender evaluates the frame once; never raises, never recurses, skips render jobs."""
-    global _busy
-    if _busy or _rendering:
-        return
-    try:
-        if bpy.app.is_job_running("RENDER"):
-            return
-    except Exception:
-        return
-    _busy = True
-    try:
-        live.on_frame_change_pre(scene)
-    except Exception as exc:      # on_frame_change_pre already catches per rig; this is the last guard
-        print(f"Eye Servo: frame handler: {type(exc).__name__}: {exc}")
-    finally:
-        _busy = False
+    _guarded(lambda: live.on_frame_change_pre(scene))
 
 
 @persistent
