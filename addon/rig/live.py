@@ -45,6 +45,7 @@ class LiveRig:
         self.rest_q = state.q.copy()   # where passive perception rests: the pose it started from
         self.prediction = None         # its targets over the scene's range, when it is served before evaluation
         self.served = None             # (frame, state before the step) of the step taken in frame_change_pre
+        self.tried = False             # whether the prediction was tried (on the first step that plays on)
 
 
 _rigs = {}
@@ -129,9 +130,10 @@ def servo_live_rig(armature, scene, depsgraph):
     if entry is not None and entry.served is not None:
         served, before = entry.served
         entry.served = None
-        if served == frame and entry.prediction.holds(depsgraph, frame, entry.session):
+        if served == frame and entry.prediction.holds(depsgraph, frame, entry.session, entry.state):
             return _notes(entry, frame_time_step(scene))       # stepped before the evaluation, as predicted
         before.write()                                         # not as predicted: the pose back, served after from now on
+        depsgraph.update()                                     # (the restart below measures the pose put back)
         _unpredictable[key] = entry.signature
         del _rigs[key]
         entry = None
@@ -150,11 +152,16 @@ def servo_live_rig(armature, scene, depsgraph):
             entry.perception = Perception(settings, session.intrinsics, frame_time_step(scene))
             if entry.perception.warning:                  # damaged stored state: reset (the Status says so)
                 reset_behavior(settings.behavior)
-        if PREDICT and _unpredictable.get(key) != signature:
-            entry.prediction = Prediction.build(session, scene, depsgraph)[0]
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return _notes(entry, frame_time_step(scene))
-    return _advance(entry, armature, scene, depsgraph, frame)
+    notes = _advance(entry, armature, scene, depsgraph, frame)
+    if PREDICT and not entry.tried and _unpredictable.get(key) != signature:
+        entry.tried = True                                  # (once a session, when it first plays on: not on scrubbing)
+        try:
+            entry.prediction = Prediction.build(entry.session, scene, depsgraph)[0]
+        except Exception:                                   # a target it cannot place over the whole range: served after
+            entry.prediction = None
+    return notes
 
 
 def _advance(entry, armature, scene, depsgraph, frame, primitives=None):
@@ -186,6 +193,8 @@ def on_frame_change_pre(scene):
     Nothing is read from the depsgraph here (it still shows the last frame): the targets come from the
     prediction, the chain from its own kinematics, its root as last seen (checked after the evaluation)."""
     frame = scene.frame_current
+    if scene.frame_current_final != frame:                 # a sub-frame: the prediction is of whole frames
+        return
     advance = max(1, scene.frame_step)
     here = scene.as_pointer()
     for key, entry in list(_rigs.items()):
@@ -198,8 +207,10 @@ def on_frame_change_pre(scene):
         before = entry.state
         try:
             armature = entry.session.armature
-            if not armature.eye_servo.live or settings_signature(armature) != entry.signature:
-                continue                                  # (the post handler starts it again, or leaves it)
+            settings = armature.eye_servo
+            if not settings.live or settings.record or settings.behavior.enabled \
+                    or settings_signature(armature) != entry.signature:
+                continue                                  # (the post handler serves it, starts it again, or leaves it)
             session = entry.session
             session.static_root = True                    # (the root is checked after the evaluation: ``holds``)
             try:

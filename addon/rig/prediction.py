@@ -16,13 +16,14 @@ once, with the new pose in it. That holds when:
 
 The prediction is checked once the frame is evaluated (``Prediction.holds``, from
 ``frame_change_post``): every target's world matrix against Blender's, within
-``trajectory.CHECK_TOLERANCE``, and the chain's root. When they differ (a key edited during
+``trajectory.CHECK_TOLERANCE``, the chain's root and the eye camera. When they differ (a key edited during
 playback, a motion the rules did not foresee), the live handler puts the pose back as it was
 before the step and serves that rig after the evaluation from then on.
 """
 
 import numpy as np
 
+from .kinematics import camera_frame
 from .paths import bone_path
 from .session import animated_paths
 from .trajectory import CHECK_TOLERANCE, Trajectory, foreign_frame_handlers
@@ -91,11 +92,17 @@ class Prediction:
         """The targets as placed at ``frame`` (``TargetReader.at``'s primitives), or None outside the range."""
         return self._placed.get(frame)
 
-    def holds(self, depsgraph, frame, session):
-        """True when Blender's evaluation of ``frame`` shows the targets where they were predicted and
-        the chain's root where the model has it."""
+    def holds(self, depsgraph, frame, session, state):
+        """True when Blender's evaluation of ``frame`` shows the targets where they were predicted, the
+        chain's root where the model has it and the eye camera where the model puts it for ``state`` (an
+        animation the chain was given while playing would have replaced the pose written before)."""
         for obj in self.objects:
             world = np.array(obj.evaluated_get(depsgraph).matrix_world)
             if float(np.abs(world - self.trajectory.world(obj, frame)).max()) > CHECK_TOLERANCE:
                 return False
-        return session.root_seen(depsgraph) is None
+        if session.root_seen(depsgraph) is not None:
+            return False
+        rotation, origin = camera_frame(session.chain.camera.evaluated_get(depsgraph).matrix_world)
+        modelled_rotation, modelled_origin = session.model.camera_pose(state)
+        return float(max(np.abs(origin - modelled_origin).max(), np.abs(rotation - modelled_rotation).max())) \
+            <= CHECK_TOLERANCE

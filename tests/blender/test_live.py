@@ -67,16 +67,19 @@ def test_handler_errors_go_to_the_status_once_and_never_raise(empty_scene, capsy
 
 def test_register_twice_leaves_nothing_behind(addon):
     frame_handlers = len(bpy.app.handlers.frame_change_post)
+    pre_handlers = len(bpy.app.handlers.frame_change_pre)
     load_handlers = len(bpy.app.handlers.load_post)
     for _ in range(2):
         addon.unregister()
         assert not hasattr(bpy.types.Object, "eye_servo")
         assert not hasattr(bpy.types, "EYE_SERVO_OT_bake") and not hasattr(bpy.types, "EYE_SERVO_PT_rig")
         assert len(bpy.app.handlers.frame_change_post) == frame_handlers - 1
+        assert len(bpy.app.handlers.frame_change_pre) == pre_handlers - 1
         assert len(bpy.app.handlers.load_post) == load_handlers - 1
         addon.register()
         assert hasattr(bpy.types.Object, "eye_servo") and hasattr(bpy.ops.eye_servo, "bake")
         assert len(bpy.app.handlers.frame_change_post) == frame_handlers
+        assert len(bpy.app.handlers.frame_change_pre) == pre_handlers
         assert len(bpy.app.handlers.load_post) == load_handlers
 
 
@@ -186,7 +189,7 @@ def _keyed_ball(ball, start=(0.35, -1.5, 1.9), end=(-0.25, -1.6, 1.7), frames=(1
 def _played_through(scene, armature, camera, ball, frames, predict):
     """(poses, error norms, Blender's view of the ball) at each frame of ``frames`` played from the first,
     the rig served before the evaluation when it can (``predict``) or always after it."""
-    from addon.rig import live
+    live = _registered("rig.live")
     live.reset()
     live.PREDICT = predict
     try:
@@ -207,8 +210,8 @@ def _count_holds(monkeypatch):
     confirmed = []
     original = prediction.Prediction.holds
 
-    def counted(self, depsgraph, frame, session):
-        held = original(self, depsgraph, frame, session)
+    def counted(self, depsgraph, frame, session, state):
+        held = original(self, depsgraph, frame, session, state)
         if held:
             confirmed.append(frame)
         return held
@@ -226,14 +229,15 @@ def test_a_rig_served_before_the_evaluation_moves_as_one_served_after_it(empty_s
     start = pose_of(armature)
     armature.eye_servo.live = True
     frames = range(1, 51)
+    confirmed = _count_holds(monkeypatch)
     after = _played_through(scene, armature, camera, ball, frames, predict=False)
+    assert confirmed == []                                    # (that play was served after the evaluation only)
     for bone in armature.pose.bones:                          # the pose it started from, for the second play
         bone.rotation_quaternion, bone.rotation_euler = (1, 0, 0, 0), (0, 0, 0)
         bone.rotation_axis_angle = (0, 0, 1, 0)
     np.testing.assert_allclose(pose_of(armature), start)
-    confirmed = _count_holds(monkeypatch)
     before = _played_through(scene, armature, camera, ball, frames, predict=True)
-    assert confirmed == list(frames[1:])                      # every played frame was stepped before its evaluation
+    assert confirmed == list(frames[2:])                      # every frame played on was stepped before its evaluation
     for ours, theirs in zip(before, after):
         np.testing.assert_allclose(ours, theirs, atol=2e-5)
     poses, errors, views = before
@@ -254,17 +258,17 @@ def test_a_target_keyed_anew_while_playing_is_caught_after_the_evaluation(empty_
     live.reset()
     for frame in range(1, 21):
         scene.frame_set(frame)
-    assert confirmed == list(range(2, 21))
+    assert confirmed == list(range(3, 21))
     held = pose_of(armature)
     ball.location = (0.6, -1.4, 2.0)
     ball.keyframe_insert("location", frame=21)                # a new key: the predicted place is wrong now
     scene.frame_set(21)
-    assert confirmed == list(range(2, 21))                    # frame 21 not confirmed
+    assert confirmed == list(range(3, 21))                    # frame 21 not confirmed
     np.testing.assert_allclose(pose_of(armature), held, atol=1e-6)    # back as before the step (then measured only)
     assert armature.as_pointer() in live._unpredictable
     for frame in range(22, 60):
         scene.frame_set(frame)
-    assert confirmed == list(range(2, 21))                    # served after the evaluation from then on
+    assert confirmed == list(range(3, 21))                    # served after the evaluation from then on
     assert armature.eye_servo.status == ""
     view = view_fraction(scene, camera, ball)
     np.testing.assert_allclose(armature.eye_servo.error_norm, np.linalg.norm(view - 0.5), atol=1e-4)
