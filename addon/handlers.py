@@ -1,7 +1,8 @@
 """The frame-change, render and file-load handlers (registered by the add-on, removed on unregister).
 
 The live servo runs in ``frame_change_post`` (after Blender evaluates the frame) and, for rigs whose
-coming frame is predicted, in ``frame_change_pre`` (``rig/live.py``).
+coming frame is predicted, in ``frame_change_pre`` (``rig/live.py``), a handler there only while such
+a rig plays.
 
 Rendering never changes the scene: from a render's start (``render_init``) to its end
 (``render_complete`` or ``render_cancel``) the live servo stays off, whether the render is a job
@@ -41,6 +42,23 @@ def eye_servo_frame_change(scene, depsgraph=None):
     """frame_change_post: servo the live rigs; never raises, never recurses, skips render jobs."""
     _guarded(lambda: live.on_frame_change(scene, depsgraph if depsgraph is not None
                                           else bpy.context.evaluated_depsgraph_get()))
+    _sync_pre_handler()
+
+
+def _sync_pre_handler():
+    """The frame_change_pre handler is there only while a live rig is served before the evaluation
+    (``live.predicting``): each handler costs every frame change Blender's call into Python (about 4 us
+    measured), which a bake that changes frame would otherwise pay for nothing."""
+    try:
+        handlers = bpy.app.handlers.frame_change_pre
+        present = eye_servo_frame_change_pre in handlers
+        if live.predicting() != present:
+            if present:
+                handlers.remove(eye_servo_frame_change_pre)
+            else:
+                handlers.append(eye_servo_frame_change_pre)
+    except Exception as exc:      # a handler must never raise
+        print(f"Eye Servo: frame handler: {type(exc).__name__}: {exc}")
 
 
 @persistent
@@ -73,9 +91,9 @@ def eye_servo_load_post(*_args):
 
 
 def _handlers():
+    """The handlers registered with the add-on (the frame_change_pre one comes and goes: ``_sync_pre_handler``)."""
     h = bpy.app.handlers
-    return ((h.frame_change_pre, eye_servo_frame_change_pre), (h.frame_change_post, eye_servo_frame_change),
-            (h.load_post, eye_servo_load_post),
+    return ((h.frame_change_post, eye_servo_frame_change), (h.load_post, eye_servo_load_post),
             (h.render_init, eye_servo_render_started), (h.render_pre, eye_servo_render_started),
             (h.render_complete, eye_servo_render_ended), (h.render_cancel, eye_servo_render_ended))
 
@@ -88,7 +106,7 @@ def register():
 
 def unregister():
     global _rendering
-    for handlers, function in _handlers():
+    for handlers, function in (*_handlers(), (bpy.app.handlers.frame_change_pre, eye_servo_frame_change_pre)):
         while function in handlers:
             handlers.remove(function)
     _rendering = False

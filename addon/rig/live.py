@@ -187,6 +187,11 @@ def _advance(entry, armature, scene, depsgraph, frame, primitives=None):
     return _notes(entry, dt)
 
 
+def predicting():
+    """Whether a live rig is served before the evaluation (the frame_change_pre handler is needed)."""
+    return any(entry.prediction is not None for entry in _rigs.values())
+
+
 def on_frame_change_pre(scene):
     """Step the live rigs of ``scene`` whose targets at the coming frame are predicted (``prediction.py``)
     before Blender evaluates it; never raises (a rig that fails here is served after the evaluation).
@@ -230,16 +235,25 @@ def _notes(entry, dt):
 
 
 def on_frame_change(scene, depsgraph):
-    """Servo every live rig of ``scene``; never raises."""
+    """Servo every live rig of ``scene``; never raises. The rigs of ``scene`` no longer live (or no longer
+    in it) are forgotten, so that nothing is stepped for them before the next evaluation."""
+    served = set()
     for armature in [o for o in scene.objects if o.type == "ARMATURE"]:
         settings = getattr(armature, "eye_servo", None)
-        if settings is None or not settings.live or armature.as_pointer() in baking:
+        if settings is None or not settings.live:
+            continue
+        key = armature.as_pointer()
+        served.add(key)
+        if key in baking:
             continue
         try:
             _report(armature, servo_live_rig(armature, scene, depsgraph))
         except RigError as exc:
-            _rigs.pop(armature.as_pointer(), None)
+            _rigs.pop(key, None)
             _report(armature, str(exc))
         except Exception as exc:   # a handler must never raise: say it once, keep playing
-            _rigs.pop(armature.as_pointer(), None)
+            _rigs.pop(key, None)
             _report(armature, f"internal error: {type(exc).__name__}: {exc}")
+    here = scene.as_pointer()
+    for key in [key for key, entry in _rigs.items() if entry.scene == here and key not in served]:
+        del _rigs[key]

@@ -67,19 +67,17 @@ def test_handler_errors_go_to_the_status_once_and_never_raise(empty_scene, capsy
 
 def test_register_twice_leaves_nothing_behind(addon):
     frame_handlers = len(bpy.app.handlers.frame_change_post)
-    pre_handlers = len(bpy.app.handlers.frame_change_pre)
     load_handlers = len(bpy.app.handlers.load_post)
     for _ in range(2):
         addon.unregister()
         assert not hasattr(bpy.types.Object, "eye_servo")
         assert not hasattr(bpy.types, "EYE_SERVO_OT_bake") and not hasattr(bpy.types, "EYE_SERVO_PT_rig")
         assert len(bpy.app.handlers.frame_change_post) == frame_handlers - 1
-        assert len(bpy.app.handlers.frame_change_pre) == pre_handlers - 1
+        assert "eye_servo_frame_change_pre" not in [h.__name__ for h in bpy.app.handlers.frame_change_pre]
         assert len(bpy.app.handlers.load_post) == load_handlers - 1
         addon.register()
         assert hasattr(bpy.types.Object, "eye_servo") and hasattr(bpy.ops.eye_servo, "bake")
         assert len(bpy.app.handlers.frame_change_post) == frame_handlers
-        assert len(bpy.app.handlers.frame_change_pre) == pre_handlers
         assert len(bpy.app.handlers.load_post) == load_handlers
 
 
@@ -242,6 +240,11 @@ def test_a_rig_served_before_the_evaluation_moves_as_one_served_after_it(empty_s
         np.testing.assert_allclose(ours, theirs, atol=2e-5)
     poses, errors, views = before
     assert errors[-1] < 0.05 * errors[1]
+    pre_handlers = lambda: [h.__name__ for h in bpy.app.handlers.frame_change_pre]    # noqa: E731
+    assert "eye_servo_frame_change_pre" in pre_handlers()    # there while a rig is served before the evaluation
+    armature.eye_servo.live = False
+    scene.frame_set(51)
+    assert "eye_servo_frame_change_pre" not in pre_handlers()    # and gone with it: frame changes pay nothing
     # the error it keyed is what Blender shows after its one evaluation of the frame
     np.testing.assert_allclose(errors[-1], np.linalg.norm(views[-1] - 0.5), atol=1e-4)
 
