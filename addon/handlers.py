@@ -16,10 +16,12 @@ from .rig import live
 
 _busy = False
 _rendering = False
+_pre_wanted = False       # whether the frame_change_pre handler was last put in (``_sync_pre_handler``)
 
 
-def _guarded(serve):
-    """Run ``serve()`` unless a handler call is already running (no recursion) or a render is: never raises."""
+def _guarded(serve, *arguments):
+    """Run ``serve(*arguments)`` unless a handler call is already running (no recursion) or a render is:
+    never raises."""
     global _busy
     if _busy or _rendering:
         return
@@ -30,7 +32,7 @@ def _guarded(serve):
         return
     _busy = True
     try:
-        serve()
+        serve(*arguments)
     except Exception as exc:      # the live handler already catches per rig; this is the last guard
         print(f"Eye Servo: frame handler: {type(exc).__name__}: {exc}")
     finally:
@@ -40,23 +42,31 @@ def _guarded(serve):
 @persistent
 def eye_servo_frame_change(scene, depsgraph=None):
     """frame_change_post: servo the live rigs; never raises, never recurses, skips render jobs."""
-    _guarded(lambda: live.on_frame_change(scene, depsgraph if depsgraph is not None
-                                          else bpy.context.evaluated_depsgraph_get()))
-    _sync_pre_handler()
+    _guarded(_serve_after, scene, depsgraph)
+    if _pre_wanted or live.predicting():
+        _sync_pre_handler()
+
+
+def _serve_after(scene, depsgraph):
+    live.on_frame_change(scene, depsgraph if depsgraph is not None else bpy.context.evaluated_depsgraph_get())
 
 
 def _sync_pre_handler():
     """The frame_change_pre handler is there only while a live rig is served before the evaluation
     (``live.predicting``): each handler costs every frame change Blender's call into Python (about 4 us
-    measured), which a bake that changes frame would otherwise pay for nothing."""
+    measured), which a bake that changes frame would otherwise pay for nothing. The handlers list is
+    looked at only when that need changes."""
+    global _pre_wanted
     try:
+        wanted = live.predicting()
+        if wanted == _pre_wanted:
+            return
+        _pre_wanted = wanted
         handlers = bpy.app.handlers.frame_change_pre
-        present = eye_servo_frame_change_pre in handlers
-        if live.predicting() != present:
-            if present:
-                handlers.remove(eye_servo_frame_change_pre)
-            else:
-                handlers.append(eye_servo_frame_change_pre)
+        while eye_servo_frame_change_pre in handlers:
+            handlers.remove(eye_servo_frame_change_pre)
+        if wanted:
+            handlers.append(eye_servo_frame_change_pre)
     except Exception as exc:      # a handler must never raise
         print(f"Eye Servo: frame handler: {type(exc).__name__}: {exc}")
 
@@ -65,7 +75,7 @@ def _sync_pre_handler():
 def eye_servo_frame_change_pre(scene, depsgraph=None):
     """frame_change_pre: step the live rigs whose coming frame is predicted (``rig/prediction.py``), so
     Blender evaluates the frame once; never raises, never recurses, skips render jobs."""
-    _guarded(lambda: live.on_frame_change_pre(scene))
+    _guarded(live.on_frame_change_pre, scene)
 
 
 @persistent
@@ -105,9 +115,9 @@ def register():
 
 
 def unregister():
-    global _rendering
+    global _rendering, _pre_wanted
     for handlers, function in (*_handlers(), (bpy.app.handlers.frame_change_pre, eye_servo_frame_change_pre)):
         while function in handlers:
             handlers.remove(function)
-    _rendering = False
+    _rendering = _pre_wanted = False
     live.reset()

@@ -189,7 +189,7 @@ def _advance(entry, armature, scene, depsgraph, frame, primitives=None):
 
 def predicting():
     """Whether a live rig is served before the evaluation (the frame_change_pre handler is needed)."""
-    return any(entry.prediction is not None for entry in _rigs.values())
+    return bool(_rigs) and any(entry.prediction is not None for entry in _rigs.values())
 
 
 def on_frame_change_pre(scene):
@@ -254,6 +254,7 @@ def on_frame_change(scene, depsgraph):
         except Exception as exc:   # a handler must never raise: say it once, keep playing
             _rigs.pop(key, None)
             _report(armature, f"internal error: {type(exc).__name__}: {exc}")
-    here = scene.as_pointer()
-    for key in [key for key, entry in _rigs.items() if entry.scene == here and key not in served]:
-        del _rigs[key]
+    if _rigs and not served.issuperset(_rigs):
+        here = scene.as_pointer()
+        for key in [key for key, entry in _rigs.items() if entry.scene == here and key not in served]:
+            del _rigs[key]
