@@ -224,8 +224,10 @@ def on_frame_change_pre(scene):
                 session.static_root = False
             entry.served = (frame, before)
         except Exception:                                 # (a deleted rig, bad input): the post handler says why
-            entry.prediction, entry.served = None, None
-            entry.state, entry.frame = before, frame - advance
+            # it starts the rig again (the step may have moved the session's estimates) and serves it
+            # after the evaluation from then on
+            _unpredictable[key] = entry.signature
+            del _rigs[key]
 
 
 def _notes(entry, dt):

@@ -16,9 +16,10 @@ once, with the new pose in it. That holds when:
 
 The prediction is checked once the frame is evaluated (``Prediction.holds``, from
 ``frame_change_post``): every target's world matrix against Blender's, within
-``trajectory.CHECK_TOLERANCE``, the chain's root and the eye camera. When they differ (a key edited during
-playback, a motion the rules did not foresee), the live handler puts the pose back as it was
-before the step and serves that rig after the evaluation from then on.
+``trajectory.CHECK_TOLERANCE`` relative to its distance from the origin, the chain's root and the
+eye camera. When they differ (a key edited during playback, a motion the rules did not foresee),
+the live handler puts the pose back as it was before the step and serves that rig after the
+evaluation from then on.
 """
 
 import numpy as np
@@ -98,7 +99,9 @@ class Prediction:
         animation the chain was given while playing would have replaced the pose written before)."""
         for obj in self.objects:
             world = np.array(obj.evaluated_get(depsgraph).matrix_world)
-            if float(np.abs(world - self.trajectory.world(obj, frame)).max()) > CHECK_TOLERANCE:
+            predicted = self.trajectory.world(obj, frame)
+            # (relative to the distance from the origin: Blender's matrices are single precision)
+            if float(np.abs(world - predicted).max()) > CHECK_TOLERANCE * (1.0 + float(np.abs(predicted[:3, 3]).max())):
                 return False
         if session.root_seen(depsgraph) is not None:
             return False

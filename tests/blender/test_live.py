@@ -308,3 +308,31 @@ def test_rigs_whose_coming_frame_is_not_known_are_served_after_the_evaluation(em
     bpy.context.view_layer.update()
     prediction, reason = why()
     assert prediction is None and "'Ball' has constraints" in reason
+
+
+def test_a_rig_whose_step_before_the_evaluation_fails_is_served_after_it(empty_scene, monkeypatch):
+    """Anything raised in frame_change_pre: the rig starts again and is served after the evaluation from
+    then on (not stepped twice, not stopped), and plays on to the ball."""
+    live = _registered("rig.live")
+    session_module = _registered("rig.session")
+    original = session_module.RigSession.step
+    failed = []
+
+    def failing_before_evaluation(self, state, depsgraph, dt, **options):
+        if depsgraph is None:                                  # (only the step before the evaluation has none)
+            failed.append(dt)
+            raise RuntimeError("a failure before the evaluation")
+        return original(self, state, depsgraph, dt, **options)
+    monkeypatch.setattr(session_module.RigSession, "step", failing_before_evaluation)
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    _keyed_ball(ball)
+    armature.eye_servo.live = True
+    live.reset()
+    for frame in range(1, 61):
+        scene.frame_set(frame)
+    assert len(failed) == 1                                    # tried once, then served after the evaluation
+    assert armature.as_pointer() in live._unpredictable
+    assert armature.eye_servo.status == ""
+    view = view_fraction(scene, camera, ball)
+    assert np.linalg.norm(view - 0.5) < 1e-2
