@@ -31,7 +31,7 @@ from .live import ERROR_PROPERTY, baking, write_error_properties
 from .paths import bone_path, property_path
 from .pose import PoseSnapshot, channel_table, rotation_data_path
 from .session import RigSession, frame_time_step
-from .trajectory import CHECK_TOLERANCE, Trajectory, foreign_frame_handlers
+from .trajectory import CHECK_TOLERANCE, Trajectory
 from .walk import MIN_REACH, leg_bones, leg_reach, step_feet, user_leg_keys, walk_bones
 
 #: Passive perception: keyed each frame with the index of the target looked at (-1: at rest).
@@ -110,15 +110,7 @@ class Bake:
     def _plan_without_frame_changes(self, depsgraph):
         """On the own kinematics, the frame changes only move the targets: when their motion (and
         the chain's root) follows from their own F-Curves, compute it for the whole range now."""
-        foreign = foreign_frame_handlers()
-        if foreign:
-            self.frame_reason = f"other frame-change handlers may move things ({', '.join(foreign)})"
-            return
-        render = self.scene.render
-        if render.frame_map_old != render.frame_map_new:
-            self.frame_reason = "the scene remaps time (Time Stretching)"
-            return
-        self.frame_reason = self.session.root_motion()
+        self.frame_reason = self.session.frame_free_blocker(self.scene)
         if self.frame_reason:
             return
         trajectory, self.frame_reason = Trajectory.build(self.session.reader.objects, self.frames, depsgraph)

@@ -27,7 +27,7 @@ import numpy as np
 from .kinematics import camera_frame
 from .paths import bone_path
 from .session import animated_paths
-from .trajectory import CHECK_TOLERANCE, Trajectory, foreign_frame_handlers
+from .trajectory import CHECK_TOLERANCE, Trajectory
 
 
 def scene_frames(scene):
@@ -48,12 +48,7 @@ def prediction_blocker(session, scene):
     reason = session.model_blocker()
     if reason:
         return reason
-    foreign = foreign_frame_handlers()
-    if foreign:
-        return f"other frame-change handlers may move things ({', '.join(foreign)})"
-    if scene.render.frame_map_old != scene.render.frame_map_new:
-        return "the scene remaps time (Time Stretching)"
-    reason = session.root_motion()
+    reason = session.frame_free_blocker(scene)
     if reason:
         return reason
     animated = animated_paths(session.armature)

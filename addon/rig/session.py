@@ -39,7 +39,7 @@ from .numbers import check_settings
 from .paths import bone_path
 from .pose import ChainState
 from .targets import SphereCache, TargetReader, evaluated_world, intrinsics_of, tasks_for_camera
-from .trajectory import TRANSFORM_PATHS, animation_reason, moving_parent, unsupported
+from .trajectory import TRANSFORM_PATHS, animation_reason, foreign_frame_handlers, moving_parent, unsupported
 
 
 class StepOutcome(NamedTuple):
@@ -278,6 +278,18 @@ class RigSession:
         """Read the targets' settings once from now on (a bake: they cannot change meanwhile)."""
         self.reader = TargetReader(self.settings, self.intrinsics, self.spheres)
         return self.reader
+
+    def frame_free_blocker(self, scene):
+        """None when, but for the targets, nothing this rig's step reads changes with the frame other than
+        by rules the add-on reproduces (no other add-on's frame handlers, no time remapping, a fixed root:
+        ``root_motion``), else why: the bake that need not change frame and the live step taken before
+        the evaluation (``prediction.py``) both start from it."""
+        foreign = foreign_frame_handlers()
+        if foreign:
+            return f"other frame-change handlers may move things ({', '.join(foreign)})"
+        if scene.render.frame_map_old != scene.render.frame_map_new:
+            return "the scene remaps time (Time Stretching)"
+        return self.root_motion()
 
     def root_motion(self):
         """None when the frame the chain hangs from and the eye camera's offset never change with
