@@ -196,7 +196,7 @@ def _played_through(scene, armature, camera, ball, frames, predict):
             scene.frame_set(frame)
             poses.append(pose_of(armature))
             errors.append(armature.eye_servo.error_norm)
-            views.append(view_fraction(scene, camera, ball))
+            views.append(view_fraction(scene, camera, ball) if ball is not None else None)
         return np.array(poses), np.array(errors), np.array(views)
     finally:
         live.PREDICT = True
@@ -336,3 +336,38 @@ def test_a_rig_whose_step_before_the_evaluation_fails_is_served_after_it(empty_s
     assert armature.eye_servo.status == ""
     view = view_fraction(scene, camera, ball)
     assert np.linalg.norm(view - 0.5) < 1e-2
+
+
+@pytest.mark.parametrize("kinds", ["sphere_and_point", "four_points", "centre_polygon_point", "line_and_point", "circle",
+                                   "cylinder"])
+@pytest.mark.parametrize("rig", ["humanoid", "rigify", "bvh"])
+def test_every_kind_on_every_rig_moves_the_same_served_before_or_after_the_evaluation(rig, kinds, monkeypatch):
+    """The sample humanoid, Rigify's metarig and the CMU BVH skeleton, each with several target kinds together,
+    the targets keyed to move: the rig served before the evaluation (every frame that plays on) moves as the
+    rig served after it."""
+    from mathutils import Vector
+    from test_convergence import KINDS, build
+    scene, armature = build(rig, KINDS[kinds], binding=False)
+    settings = armature.eye_servo
+    settings.live = True
+    objects = {o for t in settings.targets for o in (t.object, t.second_object) if o is not None}
+    for obj in objects:                                        # each target drifts sideways and down over the play
+        obj.keyframe_insert("location", frame=1)
+        obj.location = obj.location + Vector((0.06, 0.0, -0.04))
+        obj.keyframe_insert("location", frame=30)
+    scene.frame_start, scene.frame_end = 1, 40
+    scene.frame_set(1)
+    bpy.context.view_layer.update()
+    start = {b.name: (tuple(b.rotation_quaternion), tuple(b.rotation_euler), tuple(b.location)) for b in armature.pose.bones}
+    camera = settings.camera
+    frames = range(1, 25)
+    confirmed = _count_holds(monkeypatch)
+    after = _played_through(scene, armature, camera, None, frames, predict=False)
+    assert confirmed == []
+    for bone in armature.pose.bones:
+        bone.rotation_quaternion, bone.rotation_euler, bone.location = start[bone.name]
+    before = _played_through(scene, armature, camera, None, frames, predict=True)
+    assert confirmed == list(frames[2:]), armature.eye_servo.status
+    for ours, theirs in zip(before[:2], after[:2]):         # poses and error norms
+        np.testing.assert_allclose(ours, theirs, atol=1e-4)
+    assert before[1][-1] < before[1][1]                       # and it does servo
