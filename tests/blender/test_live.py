@@ -339,15 +339,17 @@ def test_a_rig_whose_step_before_the_evaluation_fails_is_served_after_it(empty_s
 
 
 @pytest.mark.parametrize("kinds", ["sphere_and_point", "four_points", "centre_polygon_point", "line_and_point", "circle",
-                                   "cylinder"])
+                                   "cylinder", "line_between", "four_points_binding"])
 @pytest.mark.parametrize("rig", ["humanoid", "rigify", "bvh"])
 def test_every_kind_on_every_rig_moves_the_same_served_before_or_after_the_evaluation(rig, kinds, monkeypatch):
-    """The sample humanoid, Rigify's metarig and the CMU BVH skeleton, each with several target kinds together,
+    """The sample humanoid, Rigify's metarig and the CMU BVH skeleton, each with several target kinds together
+    (a line between two objects among them, and four points with Limit Rotation binding the trunk's twist),
     the targets keyed to move: the rig served before the evaluation (every frame that plays on) moves as the
     rig served after it."""
     from mathutils import Vector
     from test_convergence import KINDS, build
-    scene, armature = build(rig, KINDS[kinds], binding=False)
+    binding = kinds.endswith("_binding")
+    scene, armature = build(rig, KINDS[kinds.removesuffix("_binding")], binding=binding)
     settings = armature.eye_servo
     settings.live = True
     objects = {o for t in settings.targets for o in (t.object, t.second_object) if o is not None}
@@ -366,8 +368,18 @@ def test_every_kind_on_every_rig_moves_the_same_served_before_or_after_the_evalu
     assert confirmed == []
     for bone in armature.pose.bones:
         bone.rotation_quaternion, bone.rotation_euler, bone.location = start[bone.name]
+    session_module = _registered("rig.session")
+    results = []
+    law = session_module.servo_step
+
+    def recorded(*arguments):
+        results.append(law(*arguments))
+        return results[-1]
+    monkeypatch.setattr(session_module, "servo_step", recorded)
     before = _played_through(scene, armature, camera, None, frames, predict=True)
     assert confirmed == list(frames[2:]), armature.eye_servo.status
     for ours, theirs in zip(before[:2], after[:2]):         # poses and error norms
         np.testing.assert_allclose(ours, theirs, atol=1e-4)
     assert before[1][-1] < before[1][1]                       # and it does servo
+    if binding:                                               # (the limits did bind on the way)
+        assert any(r.critical.any() or r.saturated.any() for r in results)
