@@ -265,23 +265,28 @@ class ChainModel:
         return self.armature_world @ pose_matrices[self.chain.eyes[eye]] @ self.camera_offsets[eye]
 
     def _camera(self, matrices, eye=0):
-        """(x, y, z, origin, world -> camera rotation, [its numpy (R_wc, origin) or None]) of eye camera
-        ``eye`` in the core's convention (x right, y down, z forward), world; the rotation's rows are x, y, z."""
+        """(x, y, z, origin, world -> camera rotation, [its numpy (R_wc, origin) or None], world matrix) of
+        eye camera ``eye`` in the core's convention (x right, y down, z forward), world; the rotation's rows
+        are x, y, z; the last, the camera object's world matrix (as Blender's ``matrix_world``)."""
         camera = self._world @ matrices[self.chain.eyes[eye]] @ self._offsets[eye]
         columns = camera.to_3x3().col
         x, y, z = columns[0].normalized(), -columns[1].normalized(), -columns[2].normalized()
-        return x, y, z, camera.translation, Matrix((x, y, z)), [None]
+        return x, y, z, camera.translation, Matrix((x, y, z)), [None], camera
 
     def camera_pose(self, state, eye=0):
         """(R_wc, origin) of eye camera ``eye`` for ``state``."""
         return _camera_arrays(self._forward(state)[3][eye])
+
+    def camera_matrix(self, state, eye=0):
+        """The world matrix (mathutils) of eye camera ``eye``'s object for ``state``."""
+        return self._forward(state)[3][eye][6]
 
     def jacobian(self, state, eye=0):
         """(J, R_wc, origin, None) for ``state``: eye camera ``eye``'s twist's columns (camera frame)
         of every DoF, a revolute joint about its Euler axis or the root's translation (with two
         eyes, zero for the other eye's joints)."""
         matrices, frames, eulers, cameras = self._forward(state)
-        _, _, _, origin, to_camera, _ = cameras[eye]
+        _, _, _, origin, to_camera, _, _ = cameras[eye]
         world = self._world
         handedness = 1.0 if to_camera.determinant() >= 0.0 else -1.0     # w is an axial vector
         to_camera_world = to_camera @ self._world_linear

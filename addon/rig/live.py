@@ -121,8 +121,9 @@ def _report(armature, message):
     _reported[armature.name] = message
 
 
-def servo_live_rig(armature, scene, depsgraph):
-    """One handler call for one live rig (raises RigError on bad input): what the Status should say."""
+def servo_live_rig(armature, scene, depsgraph, seen=None):
+    """One handler call for one live rig (raises RigError on bad input): what the Status should say.
+    ``seen``: the targets' evaluated matrices read so far in this evaluation (``Prediction.holds``)."""
     settings = armature.eye_servo
     key = armature.as_pointer()
     frame = scene.frame_current
@@ -130,7 +131,7 @@ def servo_live_rig(armature, scene, depsgraph):
     if entry is not None and entry.served is not None:
         served, before = entry.served
         entry.served = None
-        if served == frame and entry.prediction.holds(depsgraph, frame, entry.session, entry.state):
+        if served == frame and entry.prediction.holds(depsgraph, frame, entry.session, entry.state, seen):
             return _notes(entry, frame_time_step(scene))       # stepped before the evaluation, as predicted
         before.write()                                         # not as predicted: the pose back, served after from now on
         depsgraph.update()                                     # (the restart below measures the pose put back)
@@ -240,6 +241,7 @@ def on_frame_change(scene, depsgraph):
     """Servo every live rig of ``scene``; never raises. The rigs of ``scene`` no longer live (or no longer
     in it) are forgotten, so that nothing is stepped for them before the next evaluation."""
     served = set()
+    seen = {}                      # the targets' evaluated matrices, read once for every rig (``Prediction.holds``)
     for armature in [o for o in scene.objects if o.type == "ARMATURE"]:
         settings = getattr(armature, "eye_servo", None)
         if settings is None or not settings.live:
@@ -249,7 +251,7 @@ def on_frame_change(scene, depsgraph):
         if key in baking:
             continue
         try:
-            _report(armature, servo_live_rig(armature, scene, depsgraph))
+            _report(armature, servo_live_rig(armature, scene, depsgraph, seen))
         except RigError as exc:
             _rigs.pop(key, None)
             _report(armature, str(exc))

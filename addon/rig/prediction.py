@@ -22,9 +22,10 @@ the live handler puts the pose back as it was before the step and serves that ri
 evaluation from then on.
 """
 
+import itertools
+
 import numpy as np
 
-from .kinematics import camera_frame
 from .paths import bone_path
 from .session import animated_paths
 from .trajectory import CHECK_TOLERANCE, Trajectory
@@ -66,6 +67,7 @@ class Prediction:
         self.trajectory = trajectory
         self.objects = objects
         self._placed = dict(zip(trajectory.frames, placed))
+        self._tolerances = {}
 
     @classmethod
     def build(cls, session, scene, depsgraph):
@@ -88,19 +90,33 @@ class Prediction:
         """The targets as placed at ``frame`` (``TargetReader.at``'s primitives), or None outside the range."""
         return self._placed.get(frame)
 
-    def holds(self, depsgraph, frame, session, state):
+    def holds(self, depsgraph, frame, session, state, seen=None):
         """True when Blender's evaluation of ``frame`` shows the targets where they were predicted, the
         chain's root where the model has it and the eye camera where the model puts it for ``state`` (an
-        animation the chain was given while playing would have replaced the pose written before)."""
+        animation the chain was given while playing would have replaced the pose written before).
+
+        ``seen``: a dict the caller keeps for one evaluation, in which the targets' evaluated matrices
+        are kept (a crowd looking at one ball reads it once)."""
         for obj in self.objects:
-            world = np.array(obj.evaluated_get(depsgraph).matrix_world)
-            predicted = self.trajectory.world(obj, frame)
+            world = None if seen is None else seen.get(obj.name_full)
+            if world is None:
+                world = np.array(obj.evaluated_get(depsgraph).matrix_world)
+                if seen is not None:
+                    seen[obj.name_full] = world
             # (relative to the distance from the origin: Blender's matrices are single precision)
-            if float(np.abs(world - predicted).max()) > CHECK_TOLERANCE * (1.0 + float(np.abs(predicted[:3, 3]).max())):
+            if float(np.abs(world - self.trajectory.world(obj, frame)).max()) > self._tolerance(obj, frame):
                 return False
         if session.root_seen(depsgraph) is not None:
             return False
-        rotation, origin = camera_frame(session.chain.camera.evaluated_get(depsgraph).matrix_world)
-        modelled_rotation, modelled_origin = session.model.camera_pose(state)
-        return float(max(np.abs(origin - modelled_origin).max(), np.abs(rotation - modelled_rotation).max())) \
-            <= CHECK_TOLERANCE
+        shown = session.chain.camera.evaluated_get(depsgraph).matrix_world - session.model.camera_matrix(state)
+        return max(map(abs, itertools.chain.from_iterable(shown))) <= CHECK_TOLERANCE      # (mathutils: no arrays)
+
+    def _tolerance(self, obj, frame):
+        """The check's tolerance for ``obj``'s world matrix at ``frame``: ``CHECK_TOLERANCE`` relative to
+        its distance from the origin (made once per object over the range)."""
+        found = self._tolerances.get(obj.name_full)
+        if found is None:
+            distances = np.abs(self.trajectory.origins(obj)).max(axis=1)
+            found = self._tolerances[obj.name_full] = dict(zip(self.trajectory.frames,
+                                                               (CHECK_TOLERANCE * (1.0 + distances)).tolist()))
+        return found[frame]

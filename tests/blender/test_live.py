@@ -208,8 +208,8 @@ def _count_holds(monkeypatch):
     confirmed = []
     original = prediction.Prediction.holds
 
-    def counted(self, depsgraph, frame, session, state):
-        held = original(self, depsgraph, frame, session, state)
+    def counted(self, depsgraph, frame, session, state, seen=None):
+        held = original(self, depsgraph, frame, session, state, seen)
         if held:
             confirmed.append(frame)
         return held
@@ -276,6 +276,39 @@ def test_a_target_keyed_anew_while_playing_is_caught_after_the_evaluation(empty_
     view = view_fraction(scene, camera, ball)
     np.testing.assert_allclose(armature.eye_servo.error_norm, np.linalg.norm(view - 0.5), atol=1e-4)
     assert np.linalg.norm(view - 0.5) < 1e-2
+
+
+@pytest.mark.parametrize("moved", ["chain_bone", "armature"])
+def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empty_scene, monkeypatch, moved):
+    """A chain bone keyed while playing replaces the pose written before the evaluation (the eye camera is
+    not where the model put it); an armature keyed to move takes the chain's root along (the root is not
+    where the model has it): either way the step is not confirmed, and the rig is served after the
+    evaluation from then on."""
+    live = _registered("rig.live")
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    _keyed_ball(ball)
+    armature.eye_servo.live = True
+    confirmed = _count_holds(monkeypatch)
+    live.reset()
+    for frame in range(1, 21):
+        scene.frame_set(frame)
+    assert confirmed == list(range(3, 21))
+    if moved == "chain_bone":
+        bone = armature.pose.bones["neck"]
+        bone.rotation_mode = "QUATERNION"
+        bone.rotation_quaternion = (0.98, 0.0, 0.0, 0.2)
+        bone.keyframe_insert("rotation_quaternion", frame=21)
+    else:
+        armature.location = (0.1, 0.05, 0.0)
+        armature.keyframe_insert("location", frame=21)
+    scene.frame_set(21)
+    assert confirmed == list(range(3, 21))                    # frame 21 not confirmed
+    assert armature.as_pointer() in live._unpredictable
+    for frame in range(22, 30):
+        scene.frame_set(frame)
+    assert confirmed == list(range(3, 21))                    # served after the evaluation from then on
+    assert armature.eye_servo.status == ""
 
 
 def test_rigs_whose_coming_frame_is_not_known_are_served_after_the_evaluation(empty_scene):
