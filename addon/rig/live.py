@@ -165,9 +165,10 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
     return notes
 
 
-def _advance(entry, armature, scene, depsgraph, frame, primitives=None):
+def _advance(entry, armature, scene, depsgraph, frame, primitives=None, write=True):
     """One step of a live rig to ``frame`` (the targets ``primitives`` when predicted, else read from
-    ``depsgraph``): the pose written, the error shown, the frame keyed when recording."""
+    ``depsgraph``): the pose written (unless ``write`` is False: the caller writes ``entry.state``), the
+    error shown, the frame keyed when recording."""
     settings = armature.eye_servo
     session = entry.session
     use_model = entry.use_model
@@ -179,7 +180,8 @@ def _advance(entry, armature, scene, depsgraph, frame, primitives=None):
                            rest_q=entry.rest_q, primitives=primitives)
     entry.state, error, labels = outcome.state, outcome.error, outcome.labels
     entry.frame = frame
-    entry.state.write()
+    if write:
+        entry.state.write()
     if entry.perception is not None:
         entry.perception.save()
     settings.error_norm = math.sqrt(float(error @ error))
@@ -203,6 +205,7 @@ def on_frame_change_pre(scene):
         return
     advance = max(1, scene.frame_step)
     here = scene.as_pointer()
+    stepped = []
     for key, entry in list(_rigs.items()):
         prediction = entry.prediction
         if prediction is None or entry.scene != here or entry.frame + advance != frame or key in baking:
@@ -220,15 +223,27 @@ def on_frame_change_pre(scene):
             session = entry.session
             session.static_root = True                    # (the root is checked after the evaluation: ``holds``)
             try:
-                _advance(entry, armature, scene, None, frame, primitives)
+                _advance(entry, armature, scene, None, frame, primitives, write=False)
             finally:
                 session.static_root = False
             entry.served = (frame, before)
+            stepped.append((key, entry))
         except Exception:                                 # (a deleted rig, bad input): the post handler says why
-            # it starts the rig again (the step may have moved the session's estimates) and serves it
-            # after the evaluation from then on
-            _unpredictable[key] = entry.signature
-            del _rigs[key]
+            _forget_prediction(key, entry)
+    # the poses written after every step, one after the other: a crowd's frame is faster so than with each
+    # pose written after its step (README, Benchmarks)
+    for key, entry in stepped:
+        try:
+            entry.state.write()
+        except Exception:
+            _forget_prediction(key, entry)
+
+
+def _forget_prediction(key, entry):
+    """A rig whose step before the evaluation failed: it starts again (the step may have moved the session's
+    estimates) and is served after the evaluation from then on."""
+    _unpredictable[key] = entry.signature
+    _rigs.pop(key, None)
 
 
 def _notes(entry, dt):
