@@ -143,3 +143,51 @@ def test_with_no_sides_in_the_names_the_head_mesh_tells_where_the_face_looks(emp
     bpy.context.view_layer.update()
     world = np.array(settings.camera.matrix_world)
     assert _angle(-world[:3, 2], truth) < 10.0
+
+
+@pytest.mark.parametrize("name", sorted(third_party.RIGS))
+def test_live_served_before_the_evaluation_moves_as_served_after_it(empty_scene, name, monkeypatch):
+    """Each third-party rig, its clip cleared, live on a ball keyed to move: served before Blender's
+    evaluation (every frame that plays on, the prediction confirmed after it) it moves as served after the
+    evaluation, and it servoes."""
+    from test_live import _count_holds, _played_through
+    scene = empty_scene
+    armature = third_party.import_rig(name)
+    for obj in scene.objects:                                  # its own motion gone: only the servo moves it
+        obj.animation_data_clear()
+    scene.render.fps = min(scene.render.fps, 30)
+    scene.frame_start, scene.frame_end = 1, 40
+    scene.frame_set(1)
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = armature
+    assert bpy.ops.eye_servo.setup() == {"FINISHED"}
+    settings = armature.eye_servo
+    bpy.context.view_layer.update()
+    world = np.array(settings.camera.matrix_world)
+    forward = -world[:3, 2] / np.linalg.norm(world[:3, 2])
+    bones = armature.pose.bones
+    height = max((armature.matrix_world @ b.tail).z for b in bones) - min((armature.matrix_world @ b.head).z for b in bones)
+    turn = np.array(Matrix.Rotation(math.radians(20), 3, "Z"))
+    ball = add_ball(scene, tuple(world[:3, 3] + 1.2 * height * (turn @ forward)))
+    ball.keyframe_insert("location", frame=1)
+    ball.location = tuple(world[:3, 3] + 1.2 * height * (np.array(Matrix.Rotation(math.radians(-15), 3, "Z")) @ forward))
+    ball.keyframe_insert("location", frame=30)
+    scene.frame_set(1)
+    ball.select_set(True)
+    assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+    settings.gain = 6.0
+    settings.live = True
+    start = {b.name: (tuple(b.rotation_quaternion), tuple(b.rotation_euler), tuple(b.location)) for b in bones}
+    frames = range(1, 31)
+    confirmed = _count_holds(monkeypatch)
+    after = _played_through(scene, armature, settings.camera, None, frames, predict=False)
+    assert confirmed == []
+    for bone in bones:
+        bone.rotation_quaternion, bone.rotation_euler, bone.location = start[bone.name]
+    before = _played_through(scene, armature, settings.camera, None, frames, predict=True)
+    assert confirmed == list(frames[2:]), settings.status
+    for ours, theirs in zip(before[:2], after[:2]):         # poses and error norms
+        np.testing.assert_allclose(ours, theirs, atol=1e-4)
+    assert settings.status == ""
+    assert before[1][-1] < 0.2 * before[1][1], before[1]      # it does servo
