@@ -111,8 +111,9 @@ def main():
             print(f"core n={n} m={m} method={method} us_per_step={ours:.1f} bare_pinv_us={bare:.1f} "
                   f"ratio={ours / bare:.2f}", flush=True)
         floor = time_floor(n, m)
+        goal = "; the goal here: 0.6" if (n, m) == (12, 8) else ""
         print(f"# floor n={n} m={m}: the numpy calls of a step braking one axis, without the law's logic: "
-              f"{floor:.1f} us ({floor / bare:.2f} of the bare step; the goal: 0.6)", flush=True)
+              f"{floor:.1f} us ({floor / bare:.2f} of the bare step{goal})", flush=True)
 
 
 if __name__ == "__main__":

@@ -278,7 +278,8 @@ class ChainModel:
         return _camera_arrays(self._forward(state)[3][eye])
 
     def camera_matrix(self, state, eye=0):
-        """The world matrix (mathutils) of eye camera ``eye``'s object for ``state``."""
+        """The world matrix (mathutils) of eye camera ``eye``'s object for ``state`` (the one the model
+        keeps for that pose: not to be modified)."""
         return self._forward(state)[3][eye][6]
 
     def jacobian(self, state, eye=0):

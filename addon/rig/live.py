@@ -135,6 +135,8 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
             return _notes(entry, frame_time_step(scene))       # stepped before the evaluation, as predicted
         before.write()                                         # not as predicted: the pose back, served after from now on
         depsgraph.update()                                     # (the restart below measures the pose put back)
+        if seen is not None:
+            seen.clear()                                       # (what the other rigs' checks read is of that evaluation)
         _unpredictable[key] = entry.signature
         del _rigs[key]
         entry = None
@@ -156,6 +158,8 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return _notes(entry, frame_time_step(scene))
     notes = _advance(entry, armature, scene, depsgraph, frame)
+    if seen is not None and not entry.use_model:
+        seen.clear()                                          # (it had the depsgraph evaluated with its pose)
     if PREDICT and not entry.tried and _unpredictable.get(key) != signature:
         entry.tried = True                                  # (once a session, when it first plays on: not on scrubbing)
         try:
@@ -237,11 +241,15 @@ def on_frame_change_pre(scene):
             entry.state.write()
         except Exception:
             _forget_prediction(key, entry)
+            try:
+                entry.served[1].write()                   # (a write cut short: the pose as it was, if it can)
+            except Exception:
+                pass
 
 
 def _forget_prediction(key, entry):
-    """A rig whose step before the evaluation failed: it starts again (the step may have moved the session's
-    estimates) and is served after the evaluation from then on."""
+    """A rig whose step or pose write before the evaluation failed: it starts again (the step may have moved
+    the session's estimates) and is served after the evaluation from then on."""
     _unpredictable[key] = entry.signature
     _rigs.pop(key, None)
 

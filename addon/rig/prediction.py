@@ -92,24 +92,31 @@ class Prediction:
 
     def holds(self, depsgraph, frame, session, state, seen=None):
         """True when Blender's evaluation of ``frame`` shows the targets where they were predicted, the
-        chain's root where the model has it and the eye camera where the model puts it for ``state`` (an
+        chain's root where the model has it and each eye camera where the model puts it for ``state`` (an
         animation the chain was given while playing would have replaced the pose written before).
 
         ``seen``: a dict the caller keeps for one evaluation, in which the targets' evaluated matrices
-        are kept (a crowd looking at one ball reads it once)."""
+        are kept (a crowd looking at one ball reads it once); the caller empties it when it has the
+        depsgraph evaluated again."""
         for obj in self.objects:
             world = None if seen is None else seen.get(obj.name_full)
             if world is None:
                 world = np.array(obj.evaluated_get(depsgraph).matrix_world)
                 if seen is not None:
                     seen[obj.name_full] = world
-            # (relative to the distance from the origin: Blender's matrices are single precision)
-            if float(np.abs(world - self.trajectory.world(obj, frame)).max()) > self._tolerance(obj, frame):
+            # (relative to the distance from the origin: Blender's matrices are single precision; NaN fails)
+            if not float(np.abs(world - self.trajectory.world(obj, frame)).max()) <= self._tolerance(obj, frame):
                 return False
         if session.root_seen(depsgraph) is not None:
             return False
-        shown = session.chain.camera.evaluated_get(depsgraph).matrix_world - session.model.camera_matrix(state)
-        return max(map(abs, itertools.chain.from_iterable(shown))) <= CHECK_TOLERANCE      # (mathutils: no arrays)
+        # every eye (mathutils, no arrays): the origins, then the axes with their scale taken out, as ``camera_frame``
+        for eye, camera in enumerate(session.chain.cameras):
+            shown = camera.evaluated_get(depsgraph).matrix_world
+            modelled = session.model.camera_matrix(state, eye)
+            if not (_within(shown.translation - modelled.translation) and _within(
+                    itertools.chain.from_iterable(shown.to_3x3().normalized() - modelled.to_3x3().normalized()))):
+                return False
+        return True
 
     def _tolerance(self, obj, frame):
         """The check's tolerance for ``obj``'s world matrix at ``frame``: ``CHECK_TOLERANCE`` relative to
@@ -120,3 +127,8 @@ class Prediction:
             found = self._tolerances[obj.name_full] = dict(zip(self.trajectory.frames,
                                                                (CHECK_TOLERANCE * (1.0 + distances)).tolist()))
         return found[frame]
+
+
+def _within(values):
+    """Whether every value is within ``CHECK_TOLERANCE`` of 0 (a NaN is not)."""
+    return all(abs(value) <= CHECK_TOLERANCE for value in values)

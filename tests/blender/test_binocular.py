@@ -190,3 +190,40 @@ def bpy_extras_view(scene, camera, obj):
     from bpy_extras.object_utils import world_to_camera_view
     view = world_to_camera_view(scene, camera, obj.matrix_world.translation)
     return view.x, view.y
+
+
+def test_live_two_eyes_are_served_before_the_evaluation_and_a_right_eye_keyed_is_caught(empty_scene, rigify,
+                                                                                       monkeypatch):
+    """Both eyes' cameras are checked after the evaluation: a key on the right eye bone alone (which only
+    the right camera shows) makes the step unconfirmed, and the rig is served after the evaluation."""
+    from mathutils import Quaternion
+    from test_live import _count_holds, _registered
+    live = _registered("rig.live")
+    armature = _rigify_two_eyes()
+    settings = armature.eye_servo
+    camera = settings.camera
+    scene = bpy.context.scene
+    ball = bpy.data.objects.new("Ball", None)
+    scene.collection.objects.link(ball)
+    forward = -camera.matrix_world.col[2].xyz
+    for frame, angle in ((1, -20), (40, 10)):
+        ball.location = camera.matrix_world.translation + Matrix.Rotation(math.radians(angle), 3, "Z") @ forward * 0.6
+        ball.keyframe_insert("location", frame=frame)
+    scene.frame_start, scene.frame_end = 1, 60
+    scene.frame_set(1)
+    ball.select_set(True)
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.eye_servo.target_add(kind="POINT")
+    settings.live = True
+    confirmed = _count_holds(monkeypatch)
+    live.reset()
+    for frame in range(1, 16):
+        scene.frame_set(frame)
+    assert confirmed == list(range(3, 16)), settings.status
+    eye = armature.pose.bones[settings.right_camera.parent_bone]
+    assert eye.rotation_mode == "QUATERNION"                # (the key, not a change of mode, moves it)
+    eye.rotation_quaternion = Quaternion(eye.rotation_quaternion) @ Quaternion((1.0, 0.0, 0.0), 0.01)
+    eye.keyframe_insert("rotation_quaternion", frame=16)
+    scene.frame_set(16)
+    assert confirmed == list(range(3, 16))                    # frame 16 not confirmed
+    assert armature.as_pointer() in live._unpredictable

@@ -278,26 +278,37 @@ def test_a_target_keyed_anew_while_playing_is_caught_after_the_evaluation(empty_
     assert np.linalg.norm(view - 0.5) < 1e-2
 
 
-@pytest.mark.parametrize("moved", ["chain_bone", "armature"])
+@pytest.mark.parametrize("moved", ["chain_bone", "chain_bone_scaled_rig", "armature"])
 def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empty_scene, monkeypatch, moved):
     """A chain bone keyed while playing replaces the pose written before the evaluation (the eye camera is
-    not where the model put it); an armature keyed to move takes the chain's root along (the root is not
-    where the model has it): either way the step is not confirmed, and the rig is served after the
-    evaluation from then on."""
+    not where the model put it: caught even half a degree off on a rig scaled to 1 %, as an FBX import
+    is); an armature keyed to move takes the chain's root along (the root is not where the model has
+    it): either way the step is not confirmed, and the rig is served after the evaluation from then on."""
+    from mathutils import Quaternion
     live = _registered("rig.live")
+    session_module = _registered("rig.session")
     scene = empty_scene
     armature, camera, ball = rig_with_ball(scene)
-    _keyed_ball(ball)
+    scale = 0.01 if moved == "chain_bone_scaled_rig" else 1.0
+    armature.scale = (scale,) * 3
+    _keyed_ball(ball, *(tuple(scale * v for v in place) for place in ((0.35, -1.5, 1.9), (-0.25, -1.6, 1.7))))
     armature.eye_servo.live = True
     confirmed = _count_holds(monkeypatch)
+    roots = []
+    root_seen = session_module.RigSession.root_seen
+
+    def recorded_root(self, depsgraph):
+        roots.append((self.scene.frame_current, root_seen(self, depsgraph)))
+        return roots[-1][1]
+    monkeypatch.setattr(session_module.RigSession, "root_seen", recorded_root)
     live.reset()
     for frame in range(1, 21):
         scene.frame_set(frame)
     assert confirmed == list(range(3, 21))
-    if moved == "chain_bone":
+    if moved.startswith("chain_bone"):
         bone = armature.pose.bones["neck"]
-        bone.rotation_mode = "QUATERNION"
-        bone.rotation_quaternion = (0.98, 0.0, 0.0, 0.2)
+        assert bone.rotation_mode == "QUATERNION"            # (the key, not a change of mode, moves it)
+        bone.rotation_quaternion = Quaternion(bone.rotation_quaternion) @ Quaternion((1.0, 0.0, 0.0), 0.009)
         bone.keyframe_insert("rotation_quaternion", frame=21)
     else:
         armature.location = (0.1, 0.05, 0.0)
@@ -305,10 +316,85 @@ def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empt
     scene.frame_set(21)
     assert confirmed == list(range(3, 21))                    # frame 21 not confirmed
     assert armature.as_pointer() in live._unpredictable
+    if moved == "armature":                                   # (caught by the root's own check)
+        assert any(frame == 21 and seen is not None for frame, seen in roots)
     for frame in range(22, 30):
         scene.frame_set(frame)
     assert confirmed == list(range(3, 21))                    # served after the evaluation from then on
     assert armature.eye_servo.status == ""
+
+
+@pytest.mark.parametrize("failing", ["step", "write"])
+def test_one_rig_failing_before_the_evaluation_leaves_the_others_served_before_it(empty_scene, monkeypatch, failing):
+    """Two rigs on one ball: the one whose step (or pose write) fails before the evaluation is served after
+    it from then on; the other is still served before it every frame, and both reach the ball."""
+    from rigs import add_test_rig
+    live = _registered("rig.live")
+    session_module = _registered("rig.session")
+    pose_module = _registered("rig.pose")
+    prediction_module = _registered("rig.prediction")
+    scene = empty_scene
+    first, first_camera, ball = rig_with_ball(scene)
+    second, second_camera = add_test_rig(scene, name="Other")
+    second.location = (0.8, 0.0, 0.0)
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = second
+    second.select_set(True)
+    assert bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine") == {"FINISHED"}
+    second.eye_servo.camera = second_camera
+    ball.select_set(True)
+    assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+    _keyed_ball(ball)
+    first.eye_servo.live = second.eye_servo.live = True
+    held = []
+    holds = prediction_module.Prediction.holds
+
+    def counted(self, depsgraph, frame, session, state, seen=None):
+        result = holds(self, depsgraph, frame, session, state, seen)
+        if result:
+            held.append((session.armature.name, frame))
+        return result
+    monkeypatch.setattr(prediction_module.Prediction, "holds", counted)
+    failures = []
+    if failing == "step":
+        step = session_module.RigSession.step
+
+        def failing_step(self, state, depsgraph, dt, **options):
+            if depsgraph is None and self.armature == second:   # (only the step before the evaluation has none)
+                failures.append(scene.frame_current)
+                raise RuntimeError("a failure before the evaluation")
+            return step(self, state, depsgraph, dt, **options)
+        monkeypatch.setattr(session_module.RigSession, "step", failing_step)
+    else:
+        write = pose_module.ChainState.write
+        before_evaluation = []
+        pre = live.on_frame_change_pre
+
+        def marked_pre(scene_):
+            before_evaluation.append(True)
+            try:
+                pre(scene_)
+            finally:
+                before_evaluation.pop()
+        monkeypatch.setattr(live, "on_frame_change_pre", marked_pre)
+
+        def failing_write(self):
+            if before_evaluation and self.chain.armature == second and not failures:
+                failures.append(scene.frame_current)
+                raise RuntimeError("a write failing before the evaluation")
+            return write(self)
+        monkeypatch.setattr(pose_module.ChainState, "write", failing_write)
+    live.reset()
+    for frame in range(1, 61):
+        scene.frame_set(frame)
+    assert len(failures) == 1
+    assert second.as_pointer() in live._unpredictable and first.as_pointer() not in live._unpredictable
+    assert [f for name, f in held if name == first.name] == list(range(3, 61))    # the other rig, every frame
+    assert [f for name, f in held if name == second.name] == list(range(3, failures[0]))
+    for armature, camera in ((first, first_camera), (second, second_camera)):
+        assert armature.eye_servo.status == ""
+        assert np.linalg.norm(view_fraction(scene, camera, ball) - 0.5) < 1e-2
 
 
 def test_rigs_whose_coming_frame_is_not_known_are_served_after_the_evaluation(empty_scene):
