@@ -78,6 +78,26 @@ def eye_servo_frame_change_pre(scene, depsgraph=None):
     _guarded(live.on_frame_change_pre, scene)
 
 
+def frame_set_unserved(scene):
+    """``frame(f)``: ``scene.frame_set(f)`` without the add-on's live handler, for a bake that changes frame
+    while no other rig of the scene is live (the rig it bakes is left alone anyway: ``live.baking``). Each
+    handler costs a frame change Blender's call into Python: 5 % of a Rigify bake whose targets need frame
+    changes (README, Benchmarks). The handler is put back where it was after each change."""
+    def frame(number):
+        handlers = bpy.app.handlers.frame_change_post
+        try:
+            index = handlers.index(eye_servo_frame_change)
+        except ValueError:
+            scene.frame_set(number)
+            return
+        del handlers[index]
+        try:
+            scene.frame_set(number)
+        finally:
+            handlers.insert(index, eye_servo_frame_change)
+    return frame
+
+
 @persistent
 def eye_servo_render_started(*_args):
     """render_init (and render_pre): a render runs; the live servo stays off until it ends."""

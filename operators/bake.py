@@ -8,6 +8,7 @@ import time
 
 import bpy
 
+from ..addon.handlers import frame_set_unserved
 from ..addon.rig.bake import Bake, clear_baked_keys
 from ..addon.rig.errors import RigError
 from ..addon.rig.session import gain_note
@@ -64,9 +65,13 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
     def _start(self, context):
         start, end = _range(self, context)
         armature = active_armature(context)
+        scene = context.scene
+        others_live = any(o.type == "ARMATURE" and o != armature and getattr(o, "eye_servo", None) is not None
+                          and o.eye_servo.live for o in scene.objects)
         try:
-            self._bake = Bake(context.scene, armature, start, end, context.evaluated_depsgraph_get,
-                              layer=armature.eye_servo.use_layer)
+            self._bake = Bake(scene, armature, start, end, context.evaluated_depsgraph_get,
+                              layer=armature.eye_servo.use_layer,
+                              frame_set=None if others_live else frame_set_unserved(scene))
         except RigError as exc:
             armature.eye_servo.status = str(exc)
             self.report({"ERROR"}, str(exc))

@@ -41,14 +41,17 @@ ACTIVE_PROPERTY = "eye_servo_active"
 class Bake:
     """A bake in progress: ``advance`` until ``done``, then ``finish`` (or ``cancel``).
 
-    ``exact`` takes the depsgraph path even where the chain's own kinematics would do.
+    ``exact`` takes the depsgraph path even where the chain's own kinematics would do. ``frame_set(frame)``
+    changes the scene to a frame of the range (default ``scene.frame_set``; the operator's skips the
+    add-on's own live handler when no other rig is live: ``handlers.frame_set_unserved``).
     """
 
-    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False, layer=False):
+    def __init__(self, scene, armature, frame_start, frame_end, depsgraph_of, exact=False, layer=False, frame_set=None):
         if frame_end < frame_start:
             raise RigError(f"the bake range is empty (start {frame_start} is after end {frame_end})")
         self.scene = scene
         self.armature = armature
+        self._frame_set = frame_set or scene.frame_set     # how a frame of the range is changed to
         self._unmute = None
         baking.add(armature.as_pointer())    # the live handler keeps off this rig from now (the checks change frame)
         # a bake dropped unfinished (a script's) gives the rig back to the live handler when it goes
@@ -220,7 +223,7 @@ class Bake:
         # reads nothing from the depsgraph: the targets come from the trajectory, the root is fixed)
         changes_frame = self.trajectory is None or self.position == 0
         if changes_frame and not (self.position == 0 and self._set_frame == frame == self.scene.frame_current):
-            self.scene.frame_set(frame)        # (not again when the last guard has just come back to it)
+            self._frame_set(frame)             # (not again when the last guard has just come back to it)
         self._set_frame = None
         depsgraph = self.depsgraph_of() if changes_frame else None
         placed = self.placed[self.position] if self.trajectory is not None else None

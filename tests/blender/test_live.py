@@ -138,6 +138,59 @@ def test_a_bake_s_checks_do_not_servo_a_live_recording_rig(empty_scene):
     bake.cancel()
 
 
+@pytest.mark.parametrize("other_live", [False, True])
+def test_a_bake_changing_frame_skips_the_live_handler_unless_another_rig_is_live(empty_scene, monkeypatch, other_live):
+    """A bake whose target needs frame changes (held by a Child Of) changes frame without the add-on's own
+    live handler when no other rig is live (each handler call costs a frame change); with another rig
+    live, that rig is served on the bake's frame changes as before. Either way the handler is back, once,
+    where it was."""
+    from rigs import add_test_rig
+    live = _registered("rig.live")
+    handlers = _registered("handlers")
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    holder = bpy.data.objects.new("Holder", None)
+    scene.collection.objects.link(holder)
+    for frame, place in ((1, (0.0, 0.0, 0.0)), (20, (-0.3, -0.1, -0.2))):
+        holder.location = place
+        holder.keyframe_insert("location", frame=frame)
+    child_of = ball.constraints.new("CHILD_OF")
+    child_of.target = holder
+    child_of.inverse_matrix.identity()
+    if other_live:
+        other, _ = add_test_rig(scene, name="Other")
+        other.location = (0.8, 0.0, 0.0)
+        for obj in scene.objects:
+            obj.select_set(False)
+        bpy.context.view_layer.objects.active = other
+        other.select_set(True)
+        assert bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine") == {"FINISHED"}
+        ball.select_set(True)
+        assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+        other.eye_servo.live = True
+    scene.frame_set(1)
+    before = list(bpy.app.handlers.frame_change_post)
+    served = []
+    serve = live.on_frame_change
+    monkeypatch.setattr(live, "on_frame_change", lambda scene_, depsgraph: (served.append(scene_.frame_current),
+                                                                            serve(scene_, depsgraph)))
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = armature
+    assert bpy.ops.eye_servo.bake(frame_start=1, frame_end=20) == {"FINISHED"}
+    assert "frames" not in armature.eye_servo.status
+    guard = [11, 20, 1]                                       # the bake's two-frame guard, then back to the start
+    if other_live:
+        assert served == guard + list(range(2, 21)) + [1]      # the other rig served on every bake frame too
+    else:
+        assert served == guard + [1]                           # the guard's and the last frame changes only
+    assert list(bpy.app.handlers.frame_change_post) == before
+    assert before.count(handlers.eye_servo_frame_change) == 1
+    first_error = armature["eye_servo_error"]                 # (the bake went back to frame 1)
+    scene.frame_set(20)
+    assert armature["eye_servo_error"] < 0.2 * first_error    # and the bake did servo
+
+
 def test_a_bake_dropped_unfinished_gives_the_rig_back_to_the_live_handler(empty_scene):
     import gc
     import importlib
