@@ -138,13 +138,28 @@ def test_a_bake_s_checks_do_not_servo_a_live_recording_rig(empty_scene):
     bake.cancel()
 
 
+def _second_rig_on(scene, ball):
+    """(armature, camera): a second test rig 0.8 m beside the first, set up with a POINT target on ``ball``."""
+    from rigs import add_test_rig
+    armature, camera = add_test_rig(scene, name="Other")
+    armature.location = (0.8, 0.0, 0.0)
+    for obj in scene.objects:
+        obj.select_set(False)
+    bpy.context.view_layer.objects.active = armature
+    armature.select_set(True)
+    assert bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine") == {"FINISHED"}
+    armature.eye_servo.camera = camera
+    ball.select_set(True)
+    assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+    return armature, camera
+
+
 @pytest.mark.parametrize("other_live", [False, True])
 def test_a_bake_changing_frame_skips_the_live_handler_unless_another_rig_is_live(empty_scene, monkeypatch, other_live):
     """A bake whose target needs frame changes (held by a Child Of) changes frame without the add-on's own
     live handler when no other rig is live (each handler call costs a frame change); with another rig
     live, that rig is served on the bake's frame changes as before. Either way the handler is back, once,
     where it was."""
-    from rigs import add_test_rig
     live = _registered("rig.live")
     handlers = _registered("handlers")
     scene = empty_scene
@@ -158,15 +173,7 @@ def test_a_bake_changing_frame_skips_the_live_handler_unless_another_rig_is_live
     child_of.target = holder
     child_of.inverse_matrix.identity()
     if other_live:
-        other, _ = add_test_rig(scene, name="Other")
-        other.location = (0.8, 0.0, 0.0)
-        for obj in scene.objects:
-            obj.select_set(False)
-        bpy.context.view_layer.objects.active = other
-        other.select_set(True)
-        assert bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine") == {"FINISHED"}
-        ball.select_set(True)
-        assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+        other, _ = _second_rig_on(scene, ball)
         other.eye_servo.live = True
     scene.frame_set(1)
     before = list(bpy.app.handlers.frame_change_post)
@@ -381,23 +388,13 @@ def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empt
 def test_one_rig_failing_before_the_evaluation_leaves_the_others_served_before_it(empty_scene, monkeypatch, failing):
     """Two rigs on one ball: the one whose step (or pose write) fails before the evaluation is served after
     it from then on; the other is still served before it every frame, and both reach the ball."""
-    from rigs import add_test_rig
     live = _registered("rig.live")
     session_module = _registered("rig.session")
     pose_module = _registered("rig.pose")
     prediction_module = _registered("rig.prediction")
     scene = empty_scene
     first, first_camera, ball = rig_with_ball(scene)
-    second, second_camera = add_test_rig(scene, name="Other")
-    second.location = (0.8, 0.0, 0.0)
-    for obj in scene.objects:
-        obj.select_set(False)
-    bpy.context.view_layer.objects.active = second
-    second.select_set(True)
-    assert bpy.ops.eye_servo.setup(eye_bone="eye", root_bone="spine") == {"FINISHED"}
-    second.eye_servo.camera = second_camera
-    ball.select_set(True)
-    assert bpy.ops.eye_servo.target_add(kind="POINT") == {"FINISHED"}
+    second, second_camera = _second_rig_on(scene, ball)
     _keyed_ball(ball)
     first.eye_servo.live = second.eye_servo.live = True
     held = []
