@@ -17,6 +17,7 @@ from .rig import live
 _busy = False
 _rendering = False
 _pre_wanted = False       # whether the frame_change_pre handler was last put in (``_sync_pre_handler``)
+_registered = False       # between ``register`` and ``unregister``
 
 
 def _guarded(serve, *arguments):
@@ -81,8 +82,9 @@ def eye_servo_frame_change_pre(scene, depsgraph=None):
 def frame_set_unserved(scene):
     """``frame(f)``: ``scene.frame_set(f)`` without the add-on's live handler, for a bake that changes frame
     while no other rig of the scene is live (the rig it bakes is left alone anyway: ``live.baking``). Each
-    handler costs a frame change Blender's call into Python: 5 % of a Rigify bake whose targets need frame
-    changes (README, Benchmarks). The handler is put back where it was after each change."""
+    handler costs a frame change Blender's call into Python (6-9 us measured, of a Rigify bake's 170 us
+    frame when its targets need frame changes). The handler is put back after each change, before the
+    handler that followed it, unless the add-on was unregistered (or registered again) meanwhile."""
     def frame(number):
         handlers = bpy.app.handlers.frame_change_post
         try:
@@ -90,11 +92,14 @@ def frame_set_unserved(scene):
         except ValueError:
             scene.frame_set(number)
             return
+        following = handlers[index + 1] if index + 1 < len(handlers) else None
         del handlers[index]
         try:
             scene.frame_set(number)
         finally:
-            handlers.insert(index, eye_servo_frame_change)
+            if _registered and eye_servo_frame_change not in handlers:
+                handlers.insert(handlers.index(following) if following in handlers else min(index, len(handlers)),
+                                eye_servo_frame_change)
     return frame
 
 
@@ -129,13 +134,16 @@ def _handlers():
 
 
 def register():
+    global _registered
     for handlers, function in _handlers():
         if function not in handlers:
             handlers.append(function)
+    _registered = True
 
 
 def unregister():
-    global _rendering, _pre_wanted
+    global _rendering, _pre_wanted, _registered
+    _registered = False
     for handlers, function in (*_handlers(), (bpy.app.handlers.frame_change_pre, eye_servo_frame_change_pre)):
         while function in handlers:
             handlers.remove(function)

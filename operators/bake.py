@@ -11,6 +11,7 @@ import bpy
 from ..addon.handlers import frame_set_unserved
 from ..addon.rig.bake import Bake, clear_baked_keys
 from ..addon.rig.errors import RigError
+from ..addon.rig.live import baking
 from ..addon.rig.session import gain_note
 from ..addon.servo import convergence
 from .common import active_armature, armature_poll
@@ -66,8 +67,9 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
         start, end = _range(self, context)
         armature = active_armature(context)
         scene = context.scene
+        # (decided once: a rig made live while a modal bake runs is served from the bake's end)
         others_live = any(o.type == "ARMATURE" and o != armature and getattr(o, "eye_servo", None) is not None
-                          and o.eye_servo.live for o in scene.objects)
+                          and o.eye_servo.live and o.as_pointer() not in baking for o in scene.objects)
         try:
             self._bake = Bake(scene, armature, start, end, context.evaluated_depsgraph_get,
                               layer=armature.eye_servo.use_layer,

@@ -1,6 +1,8 @@
 """The frame-change handler: playback servoes, jumps re-read without integrating, errors go
 to the rig's status and never raise; registering twice leaves nothing behind."""
 
+import importlib
+
 import bpy
 import numpy as np
 import pytest
@@ -177,6 +179,14 @@ def test_a_bake_changing_frame_skips_the_live_handler_unless_another_rig_is_live
         other.eye_servo.live = True
     scene.frame_set(1)
     before = list(bpy.app.handlers.frame_change_post)
+    operator_module = importlib.import_module("eye_servo.operators.bake")
+    unserved = []
+    made = operator_module.frame_set_unserved
+
+    def recorded(scene_):
+        frame = made(scene_)
+        return lambda number: (unserved.append(number), frame(number))
+    monkeypatch.setattr(operator_module, "frame_set_unserved", recorded)
     served = []
     serve = live.on_frame_change
     monkeypatch.setattr(live, "on_frame_change", lambda scene_, depsgraph: (served.append(scene_.frame_current),
@@ -189,13 +199,38 @@ def test_a_bake_changing_frame_skips_the_live_handler_unless_another_rig_is_live
     guard = [11, 20, 1]                                       # the bake's two-frame guard, then back to the start
     if other_live:
         assert served == guard + list(range(2, 21)) + [1]      # the other rig served on every bake frame too
+        assert unserved == []
     else:
+        assert unserved == list(range(2, 21))                 # each frame of the range changed to unserved
         assert served == guard + [1]                           # the guard's and the last frame changes only
     assert list(bpy.app.handlers.frame_change_post) == before
     assert before.count(handlers.eye_servo_frame_change) == 1
     first_error = armature["eye_servo_error"]                 # (the bake went back to frame 1)
     scene.frame_set(20)
     assert armature["eye_servo_error"] < 0.2 * first_error    # and the bake did servo
+
+
+def test_a_frame_change_without_the_live_handler_puts_it_back_even_when_it_fails(empty_scene):
+    """The handler goes back before the handler that followed it, once, also when the frame change raises;
+    the other handlers run meanwhile."""
+    handlers = _registered("handlers")
+    post = bpy.app.handlers.frame_change_post
+    ran = []
+
+    def other(scene, depsgraph=None):
+        ran.append(scene.frame_current)
+    post.append(other)
+    try:
+        before = list(post)
+        frame = handlers.frame_set_unserved(empty_scene)
+        frame(5)
+        assert ran == [5] and list(post) == before
+        with pytest.raises(TypeError):
+            frame("not a frame")
+        assert list(post) == before
+        assert post.count(handlers.eye_servo_frame_change) == 1
+    finally:
+        post.remove(other)
 
 
 def test_a_bake_dropped_unfinished_gives_the_rig_back_to_the_live_handler(empty_scene):
