@@ -11,7 +11,7 @@ import bpy
 from ..addon.handlers import frame_set_unserved
 from ..addon.rig.bake import Bake, clear_baked_keys
 from ..addon.rig.errors import RigError
-from ..addon.rig.live import baking
+from ..addon.rig.live import baking, live_armatures
 from ..addon.rig.session import gain_note
 from ..addon.servo import convergence
 from .common import active_armature, armature_poll
@@ -68,8 +68,7 @@ class EYE_SERVO_OT_bake(bpy.types.Operator):
         armature = active_armature(context)
         scene = context.scene
         # (decided once: a rig made live while a modal bake runs is served from the bake's end)
-        others_live = any(o.type == "ARMATURE" and o != armature and getattr(o, "eye_servo", None) is not None
-                          and o.eye_servo.live and o.as_pointer() not in baking for o in scene.objects)
+        others_live = any(o != armature and o.as_pointer() not in baking for o in live_armatures(scene))
         try:
             self._bake = Bake(scene, armature, start, end, context.evaluated_depsgraph_get,
                               layer=armature.eye_servo.use_layer,

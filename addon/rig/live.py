@@ -260,15 +260,18 @@ def _notes(entry, dt):
     return "; ".join(note for note in notes if note)
 
 
+def live_armatures(scene):
+    """The armatures of ``scene`` whose Live is on."""
+    return [o for o in scene.objects if o.type == "ARMATURE" and getattr(o, "eye_servo", None) is not None
+            and o.eye_servo.live]
+
+
 def on_frame_change(scene, depsgraph):
     """Servo every live rig of ``scene``; never raises. The rigs of ``scene`` no longer live (or no longer
     in it) are forgotten, so that nothing is stepped for them before the next evaluation."""
     served = set()
     seen = {}                      # the targets' evaluated matrices, read once for every rig (``Prediction.holds``)
-    for armature in [o for o in scene.objects if o.type == "ARMATURE"]:
-        settings = getattr(armature, "eye_servo", None)
-        if settings is None or not settings.live:
-            continue
+    for armature in live_armatures(scene):
         key = armature.as_pointer()
         served.add(key)
         if key in baking:
