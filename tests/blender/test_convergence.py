@@ -1,6 +1,7 @@
 """The paper's promise on real rigs (eq. 2 with eq. 9-12): every target kind and combination, on Rigify's
-metarig, the sample humanoid and a CMU BVH skeleton, with a static reachable target, baked as a user
-bakes it.
+metarig, the sample humanoid, a CMU BVH skeleton and two third-party humanoids from glTF (BCN_Epileptic and
+the Minetest player: ``third_party.py``, in their importer's quaternion bones), with a static reachable
+target, baked as a user bakes it. (SOMA from USD is not among them yet: README, Tests.)
 
 * the image error never rises by more than 5 % (+1e-4) from one frame to the next;
 * where no limit binds (no Limit Rotation, speeds out of reach) it follows (1 - lambda dt)^k within
@@ -81,7 +82,27 @@ def _bvh():
     return armature, "Head", "LowerBack"
 
 
-RIGS = {"rigify": _rigify, "humanoid": _humanoid, "bvh": _bvh}
+def _third_party(name):
+    """A third-party humanoid (``third_party.RIGS``) imported, its own motion cleared and every bone at rest,
+    in the rotation mode its importer gave it (glTF's: quaternions)."""
+    def build():
+        import third_party
+        armature = third_party.import_rig(name)
+        for obj in bpy.context.scene.objects:
+            obj.animation_data_clear()
+        for bone in armature.pose.bones:
+            bone.rotation_quaternion = (1.0, 0.0, 0.0, 0.0)
+            bone.rotation_euler = (0.0, 0.0, 0.0)
+            bone.rotation_axis_angle = (0.0, 0.0, 1.0, 0.0)
+            bone.location = (0.0, 0.0, 0.0)
+        bpy.context.view_layer.update()
+        eye, root = third_party.RIGS[name][3]
+        return armature, eye, root
+    return build
+
+
+RIGS = {"rigify": _rigify, "humanoid": _humanoid, "bvh": _bvh, "gltf": _third_party("bcn_epileptic"),
+        "minetest": _third_party("minetest")}
 
 
 def _set_pose(armature, bones, angles):
