@@ -1,7 +1,7 @@
 """The paper's promise on real rigs (eq. 2 with eq. 9-12): every target kind and combination, on Rigify's
-metarig, the sample humanoid, a CMU BVH skeleton and two third-party humanoids from glTF (BCN_Epileptic and
-the Minetest player: ``third_party.py``, in their importer's quaternion bones), with a static reachable
-target, baked as a user bakes it. (SOMA from USD is not among them yet: README, Tests.)
+metarig, the sample humanoid, a CMU BVH skeleton and three third-party humanoids (BCN_Epileptic and the
+Minetest player from glTF, SOMA from USD: ``third_party.py``, in their importers' quaternion bones), with a
+static reachable target, baked as a user bakes it.
 
 * the image error never rises by more than 5 % (+1e-4) from one frame to the next;
 * where no limit binds (no Limit Rotation, speeds out of reach) it follows (1 - lambda dt)^k within
@@ -102,7 +102,7 @@ def _third_party(name):
 
 
 RIGS = {"rigify": _rigify, "humanoid": _humanoid, "bvh": _bvh, "gltf": _third_party("bcn_epileptic"),
-        "minetest": _third_party("minetest")}
+        "minetest": _third_party("minetest"), "usd": _third_party("soma_usd")}
 
 
 def _set_pose(armature, bones, angles):
@@ -128,15 +128,16 @@ def _edge(bm):
     bm.edges.new((bm.verts.new((-0.35, -0.12, 0.1)), bm.verts.new((0.35, 0.18, -0.1))))
 
 
-def _place_targets(scene, camera, kinds):
-    """Objects in front of the eye as it is now, one per kind, spread over the view."""
+def _place_targets(scene, camera, kinds, size=1.0):
+    """Objects in front of the eye as it is now, one per kind, spread over the view (distances and sizes
+    times ``size``: ``_rig_size``)."""
     import bmesh
     spots = [(0.05, 0.02, 2.6), (-0.18, 0.10, 2.2), (0.16, -0.12, 3.0), (-0.10, -0.14, 2.4)]
     objects = []
-    facing = camera.matrix_world.to_3x3().to_4x4()          # the eye's axes: x right, y up, -z ahead
+    facing = camera.matrix_world.to_3x3().normalized().to_4x4() @ Matrix.Scale(size, 4)   # x right, y up, -z ahead
     for index, kind in enumerate(kinds):
         x, y, depth = spots[index]
-        where = _in_front(camera, x, y, depth)
+        where = _in_front(camera, x, y, depth * size)
         here = Matrix.Translation(where) @ facing
         if kind == "LINE":                                   # a slanted edge across the view
             obj = mesh_object(scene, f"Edge{index}", _edge, here)
@@ -156,15 +157,14 @@ def _place_targets(scene, camera, kinds):
                            here @ Matrix.Rotation(-1.45, 4, "X") @ Matrix.Rotation(0.2, 4, "Y"))
         elif kind in ("SPHERE", "SPHERE_CENTRE"):
             obj = add_ball(scene, tuple(where), name=f"Ball{index}")
-            obj.scale = (1.5, 1.5, 1.5)
+            obj.scale = (1.5 * size,) * 3
         elif kind == "POLYGON":
             mesh = bpy.data.meshes.new(f"Painting{index}")
             mesh.from_pydata([(-0.4, -0.3, 0), (0.4, -0.3, 0), (0.4, 0.3, 0), (-0.4, 0.3, 0)], [], [(0, 1, 2, 3)])
             obj = bpy.data.objects.new(f"Painting{index}", mesh)
             scene.collection.objects.link(obj)
             # facing the eye, tilted a little so the four corners are not a trivial square
-            obj.matrix_world = Matrix.Translation(where) @ camera.matrix_world.to_3x3().to_4x4() @ \
-                Matrix.Rotation(0.3, 4, "Y")
+            obj.matrix_world = Matrix.Translation(where) @ facing @ Matrix.Rotation(0.3, 4, "Y")
         else:
             obj = bpy.data.objects.new(f"Point{index}", None)
             scene.collection.objects.link(obj)
@@ -233,20 +233,27 @@ def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
     settings.gaze_style = style            # PAPER: the paper's law: its exponential, its limit schemes (eq. 2, 7-12)
     chain = [b.name for b in reversed(list(_ancestry(armature, eye, root)))]
     twist = 0.22 / len(chain)
-    goal = [(0.04, twist, -0.03) if i % 2 else (-0.03, twist, 0.04) for i in range(len(chain))]
+    # each bone turned about its three axes: a nod about X, the trunk's twist about Y (along a spine whose
+    # bones point up, as Rigify's), a tilt about Z; on a rig whose spine's bones point ahead (BCN_Epileptic,
+    # SOMA: the twist about Y would tilt the head), about each bone's axes nearest the eye's right and the
+    # world's up instead
+    axes = [_anatomical_axes(armature, name, settings.camera) for name in chain]
+    if axes[0] == (0, 1, 2):
+        axes = [(0, 1, 2)] * len(chain)
+    goal = [_angles_about(axes_, ((0.04, -0.03) if i % 2 else (-0.03, 0.04)), twist) for i, axes_ in enumerate(axes)]
     if binding:
-        # the trunk's twist (local Y along the spine) limited just past the goal's: the way there binds
-        for name in chain:
+        # the trunk's twist limited just past the goal's: the way there binds
+        for name, axes_ in zip(chain, axes):
             limit = armature.pose.bones[name].constraints.new("LIMIT_ROTATION")
             limit.owner_space = "LOCAL"
-            for axis, span in (("x", 0.5), ("y", twist + 0.01), ("z", 0.5)):
+            for axis, span in zip("xyz", _angles_about(axes_, (0.5, 0.5), twist + 0.01)):
                 setattr(limit, f"use_limit_{axis}", True)
                 setattr(limit, f"min_{axis}", -span)
                 setattr(limit, f"max_{axis}", span)
     else:
         settings.body_speed = settings.eye_speed = 100.0
     _set_pose(armature, chain, goal)
-    objects = _place_targets(scene, settings.camera, kinds)
+    objects = _place_targets(scene, settings.camera, kinds, _rig_size(armature))
     for obj, kind in zip(objects, kinds):
         target = settings.targets.add()
         target.object = obj
@@ -261,6 +268,40 @@ def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
     _lines_across_the_way(armature, scene)
     settings.gain, settings.feedforward, settings.limit_method = GAIN, False, method
     return scene, armature
+
+
+def _anatomical_axes(armature, name, camera):
+    """(nod, twist, tilt): the indices (0, 1, 2: X, Y, Z) of bone ``name``'s local axes nearest the eye
+    camera's right, the world's up, and the third, at rest."""
+    rotation = (armature.matrix_world @ armature.pose.bones[name].matrix).to_3x3().normalized()
+    right = camera.matrix_world.to_3x3().normalized().col[0]
+    twist = max(range(3), key=lambda k: abs(rotation.col[k].z))
+    nod = max((k for k in range(3) if k != twist), key=lambda k: abs(rotation.col[k].dot(right)))
+    return nod, twist, 3 - nod - twist
+
+
+def _angles_about(axes, nod_and_tilt, twist):
+    """Three Euler angles (X, Y, Z) for the bone whose ``_anatomical_axes`` are ``axes``: the nod and tilt
+    ``nod_and_tilt`` and the ``twist`` about their axes."""
+    angles = [0.0, 0.0, 0.0]
+    for axis, angle in zip(axes, (nod_and_tilt[0], twist, nod_and_tilt[1])):
+        angles[axis] = angle
+    return tuple(angles)
+
+
+#: statures (m) of the rigs whose targets are placed at the distances and sizes written here, in metres
+STATURES_AS_WRITTEN = (0.3, 20.0)
+
+
+def _rig_size(armature):
+    """How much farther and larger the targets are: 1 for a rig 0.3 to 20 m tall (a person; the Minetest
+    player, 8.4 m); else its stature over 1.75 m (Blender 4.2's USD importer leaves SOMA in centimetres,
+    185 m tall), so that the targets are as far, for its size, as for a person."""
+    world = armature.matrix_world
+    heights = [(world @ point).z for bone in armature.data.bones for point in (bone.head_local, bone.tail_local)]
+    stature = max(heights) - min(heights)
+    low, high = STATURES_AS_WRITTEN
+    return 1.0 if low <= stature <= high else stature / 1.75
 
 
 def _lines_across_the_way(armature, scene):
