@@ -281,7 +281,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     lower, upper = velocity_bounds(q, limits, dt)
     velocity, s, saturated = scale_into_box(primary, secondary, null_space, lower, upper, scale)
     bent = False
-    if s < BEND_BELOW:
+    if s < BEND_BELOW and _held_by_a_range(velocity, saturated, lower, upper, limits):
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
                                                     velocity, s, saturated)
     return StepResult(velocity, s, m, critical, saturated, bent, split.weak, gain)
@@ -300,9 +300,23 @@ def _secondary_boost(z, wanted, joints):
     return min(max(along / size, 1.0), MAX_SECONDARY_BOOST)
 
 
-#: Below this task scale the limits have all but stopped the task along its direction: a step that
-#: reduces the error along another one is taken instead, when it does more (``StepResult.bent``).
+#: Below this task scale a joint's range has all but stopped the task along its direction: a step that
+#: reduces the error along another one is taken instead, when it does more (``StepResult.bent``). A task
+#: that only the speed limits cut is slowed, not stopped: it keeps its direction at any scale.
 BEND_BELOW = 0.1
+
+
+def _held_by_a_range(velocity, saturated, lower, upper, limits):
+    """Whether a joint the scaled step holds at a bound is held by its range (the step would take it past
+    its limit: a bound tighter than its speed limit), not only by its speed limit. Measured on Rigify with
+    the human gaze and a slow trunk (0.04 rad/s), the one-frame tracking of a gaze shift scaled below 0.1
+    by the speeds alone was bent into another direction of the image (tests/blender/test_convergence.py)."""
+    if not saturated.any():
+        return True
+    tolerance = 1e-9 * (1.0 + np.abs(velocity))
+    by_range = ((velocity <= lower + tolerance) & (lower > limits.min_velocity)) | \
+               ((velocity >= upper - tolerance) & (upper < limits.max_velocity))
+    return bool((by_range & saturated).any())
 
 
 def _unless_bent(Hs, primary, scale, lower, upper, damping, velocity, s, saturated):

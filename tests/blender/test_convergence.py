@@ -6,9 +6,12 @@ static reachable target, baked as a user bakes it.
 * the image error never rises by more than 5 % (+1e-4) from one frame to the next;
 * where no limit binds (no Limit Rotation, speeds out of reach) it follows (1 - lambda dt)^k within
   5 % while it is above 1e-3, and converges;
-* where limits bind (tight Limit Rotation on the trunk's twist, the default speeds; each method),
-  the steps that hold a joint scale the task (``task_scale`` < 1 reported) and the error still
-  converges.
+* where the joint limits bind (tight Limit Rotation on the trunk's twist, the default speeds; each
+  method and style), joints are braked or held, no step is bent and the error still converges (the
+  schemes of eq. 9-12 brake in the null space: on these rigs no step had to scale the task);
+* where the speed limits bind (a slow trunk and slow eyes), the task is scaled as a whole: every step
+  that reports ``task_scale`` < 1 moves the image by ``task_scale`` times what the unlimited law's step
+  moves it (its direction kept), none is bent, and the error still converges.
 
 A target is reachable by construction: the targets are placed in front of the eye in a goal pose q*
 of the chain (inside every limit) and their desired features are what the eye sees there; the bake
@@ -121,7 +124,8 @@ def _set_pose(armature, bones, angles):
 
 def _in_front(camera, x, y, depth):
     """World point seen at normalized (x, y) (x right, y up in Blender's view) at ``depth`` metres."""
-    return camera.matrix_world @ Vector((x * depth, y * depth, -depth))
+    world = camera.matrix_world
+    return world.translation + world.to_3x3().normalized() @ Vector((x * depth, y * depth, -depth))
 
 
 def _edge(bm):
@@ -238,15 +242,16 @@ def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
     # SOMA: the twist about Y would tilt the head), about each bone's axes nearest the eye's right and the
     # world's up instead
     axes = [_anatomical_axes(armature, name, settings.camera) for name in chain]
-    if axes[0] == (0, 1, 2):
-        axes = [(0, 1, 2)] * len(chain)
-    goal = [_angles_about(axes_, ((0.04, -0.03) if i % 2 else (-0.03, 0.04)), twist) for i, axes_ in enumerate(axes)]
+    if axes[0] == (0, 1, 2):        # a spine that points up keeps X, Y, Z on every bone (the sample humanoid's
+        axes = [(0, 1, 2)] * len(chain)     # eye bone points ahead: it keeps the goal the suite was written with)
+    goal = [_angles_about(bone_axes, *((0.04, twist, -0.03) if i % 2 else (-0.03, twist, 0.04)))
+            for i, bone_axes in enumerate(axes)]
     if binding:
         # the trunk's twist limited just past the goal's: the way there binds
-        for name, axes_ in zip(chain, axes):
+        for name, bone_axes in zip(chain, axes):
             limit = armature.pose.bones[name].constraints.new("LIMIT_ROTATION")
             limit.owner_space = "LOCAL"
-            for axis, span in zip("xyz", _angles_about(axes_, (0.5, 0.5), twist + 0.01)):
+            for axis, span in zip("xyz", _angles_about(bone_axes, 0.5, twist + 0.01, 0.5)):
                 setattr(limit, f"use_limit_{axis}", True)
                 setattr(limit, f"min_{axis}", -span)
                 setattr(limit, f"max_{axis}", span)
@@ -272,36 +277,37 @@ def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
 
 def _anatomical_axes(armature, name, camera):
     """(nod, twist, tilt): the indices (0, 1, 2: X, Y, Z) of bone ``name``'s local axes nearest the eye
-    camera's right, the world's up, and the third, at rest."""
-    rotation = (armature.matrix_world @ armature.pose.bones[name].matrix).to_3x3().normalized()
+    camera's right, the world's up, and the third, in the rest pose."""
+    rotation = (armature.matrix_world @ armature.data.bones[name].matrix_local).to_3x3().normalized()
     right = camera.matrix_world.to_3x3().normalized().col[0]
     twist = max(range(3), key=lambda k: abs(rotation.col[k].z))
     nod = max((k for k in range(3) if k != twist), key=lambda k: abs(rotation.col[k].dot(right)))
     return nod, twist, 3 - nod - twist
 
 
-def _angles_about(axes, nod_and_tilt, twist):
-    """Three Euler angles (X, Y, Z) for the bone whose ``_anatomical_axes`` are ``axes``: the nod and tilt
-    ``nod_and_tilt`` and the ``twist`` about their axes."""
+def _angles_about(axes, nod, twist, tilt):
+    """Three Euler angles (X, Y, Z) for the bone whose ``_anatomical_axes`` are ``axes``: ``nod``, ``twist``
+    and ``tilt`` about their axes."""
     angles = [0.0, 0.0, 0.0]
-    for axis, angle in zip(axes, (nod_and_tilt[0], twist, nod_and_tilt[1])):
+    for axis, angle in zip(axes, (nod, twist, tilt)):
         angles[axis] = angle
     return tuple(angles)
 
 
-#: statures (m) of the rigs whose targets are placed at the distances and sizes written here, in metres
-STATURES_AS_WRITTEN = (0.3, 20.0)
+#: statures of the rigs whose targets go at the distances and sizes written here (the suite's first rigs,
+#: 1.4-2 m, and the Minetest player, 8.4 m, are left as they were), and a person's, for the others
+UNSCALED_STATURES_M, PERSON_STATURE_M = (0.3, 20.0), 1.75
 
 
 def _rig_size(armature):
-    """How much farther and larger the targets are: 1 for a rig 0.3 to 20 m tall (a person; the Minetest
-    player, 8.4 m); else its stature over 1.75 m (Blender 4.2's USD importer leaves SOMA in centimetres,
-    185 m tall), so that the targets are as far, for its size, as for a person."""
+    """How much farther and larger the targets are: 1 for a rig ``UNSCALED_STATURES_M`` tall; else its
+    stature over a person's (Blender 4.2's USD importer leaves SOMA in centimetres, 185 m tall), so that the
+    targets are as far, for its size, as for a person."""
     world = armature.matrix_world
     heights = [(world @ point).z for bone in armature.data.bones for point in (bone.head_local, bone.tail_local)]
     stature = max(heights) - min(heights)
-    low, high = STATURES_AS_WRITTEN
-    return 1.0 if low <= stature <= high else stature / 1.75
+    low, high = UNSCALED_STATURES_M
+    return 1.0 if low <= stature <= high else stature / PERSON_STATURE_M
 
 
 def _lines_across_the_way(armature, scene):
@@ -405,16 +411,56 @@ STYLES = [("PAPER", "NONE"), ("PAPER", "GRADIENT"), ("PAPER", "REDUNDANCY"),
 @pytest.mark.parametrize("style, method", STYLES)
 @pytest.mark.parametrize("kinds", ["four_points", "sphere_and_point", "polygon", "line_and_point", "circle", "cylinder"])
 @pytest.mark.parametrize("rig", list(RIGS))
-def test_limits_bind_the_task_is_scaled_and_still_converges(rig, kinds, style, method, monkeypatch):
+def test_joint_limits_bind_no_step_is_bent_and_it_still_converges(rig, kinds, style, method, monkeypatch):
     scene, armature = build(rig, KINDS[kinds], binding=True, method=method, style=style)
     norms, results = bake(scene, armature, monkeypatch)
     assert norms[0] > 0.05, norms[0]
     _never_rises(norms)
     held = [r for r in results if r.saturated.any() or r.critical.any()]
     assert held, "no limit bound: the test would not test binding"
-    scaled = [r for r in results if r.task_scale < 1.0]
-    assert all(0.0 <= r.task_scale <= 1.0 for r in results)
-    assert norms[-1] < 2e-3, (norms[-1], len(scaled))
+    assert all(0.0 <= r.task_scale <= 1.0 and not r.bent for r in results)
+    assert norms[-1] < 2e-3, norms[-1]
+
+
+#: rad/s: speed limits the steps toward the goal pose run into (the goal is 0.2-0.5 rad of joint motion away)
+SLOW_BODY_SPEED, SLOW_EYE_SPEED = 0.04, 0.1
+
+
+@pytest.mark.parametrize("style", ["PAPER", "HUMAN"])
+@pytest.mark.parametrize("kinds", ["four_points", "sphere_and_point", "polygon"])
+@pytest.mark.parametrize("rig", list(RIGS))
+def test_speed_limits_bind_the_task_is_scaled_as_a_whole_never_bent(rig, kinds, style, monkeypatch):
+    """The issue-10 rule where limits bind, on real rigs: the steps the speed limits cut report
+    ``task_scale`` < 1 and move the image by that share of the unlimited law's step, H q' = s H q'_free
+    (the task's direction kept, as ``tests/servo/test_split.py`` checks on the core alone); none is bent."""
+    from addon.servo import JointLimits
+    scene, armature = build(rig, KINDS[kinds], binding=False, style=style)
+    settings = armature.eye_servo
+    settings.body_speed, settings.eye_speed = SLOW_BODY_SPEED, SLOW_EYE_SPEED
+    steps = []
+    original = session_module.servo_step
+
+    def recording(H, error, q, dt, limits, law, *rest):
+        result = original(H, error, q, dt, limits, law, *rest)
+        free = original(H, error, q, dt, JointLimits.unlimited(limits.size), law, *rest)
+        steps.append((np.asarray(H), result, free))
+        return result
+
+    monkeypatch.setattr(session_module, "servo_step", recording)
+    job = Bake(scene, armature, 1, FRAMES, bpy.context.evaluated_depsgraph_get)
+    while not job.done:
+        job.advance()
+    job.finish()
+    norms = np.array([np.linalg.norm(e) for e in job.errors])
+    _never_rises(norms)
+    scaled = [(H, result, free) for H, result, free in steps if result.task_scale < 1.0]
+    assert len(scaled) >= 3, [round(result.task_scale, 3) for _, result, _ in steps]
+    assert not any(result.bent for _, result, _ in steps)
+    for H, result, free in scaled:
+        wanted = H.dot(free.velocity)
+        np.testing.assert_allclose(H.dot(result.velocity), result.task_scale * wanted,
+                                   atol=1e-6 * (1.0 + float(np.abs(wanted).max())))
+    assert norms[-1] < 2e-3, norms[-1]
 
 
 def test_a_target_that_moves_with_the_head_is_refused_and_nothing_changes(empty_scene):

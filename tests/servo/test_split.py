@@ -127,6 +127,33 @@ def test_a_saturated_step_scales_the_task_as_a_whole(method):
     assert scaled > 50, scaled
 
 
+@pytest.mark.parametrize("method", ["NONE", "GRADIENT", "REDUNDANCY"])
+def test_a_task_only_the_speed_limits_cut_keeps_its_direction_at_any_scale(method):
+    """Joints far inside wide ranges, their speeds tiny against the step the law wants (the one-frame
+    tracking of a gaze shift on a slow trunk): nearly every step is scaled below ``BEND_BELOW``; none is
+    bent, each moves the image by task_scale x the unlimited law's motion. (Bent before: the bounded least squares was taken
+    whenever the scale fell below 0.1, whatever held the step.)"""
+    from addon.servo.law import BEND_BELOW
+    rng = np.random.default_rng(11)
+    dt = 1 / 24
+    settings = ServoSettings(gain=24.0, method=method)
+    scales = []
+    for _ in range(200):
+        n, l = int(rng.integers(4, 12)), int(rng.integers(1, 4))
+        H = rng.normal(size=(l, n))
+        limits = JointLimits.make(np.full(n, -10.0), np.full(n, 10.0), rng.uniform(0.005, 0.02, n))
+        error = rng.normal(size=l)
+        q = rng.uniform(-0.5, 0.5, n)
+        result = servo_step(H, error, q, dt, limits, settings)
+        free = servo_step(H, error, q, dt, JointLimits.unlimited(n), ServoSettings(gain=24.0, method="NONE"))
+        assert not result.bent
+        wanted = H @ free.velocity
+        np.testing.assert_allclose(H @ result.velocity, result.task_scale * wanted,
+                                   atol=1e-9 * (1.0 + float(np.abs(wanted).max())))
+        scales.append(result.task_scale)
+    assert sum(scale < BEND_BELOW for scale in scales) >= 180, sorted(scales)[-20:]    # the regime tested
+
+
 def test_the_painting_on_an_ill_conditioned_chain_falls_every_step():
     """Four points on a chain whose pivots lie nearly on one line (the eye's translations are weak, as
     on a spine): the error falls every step, as (1 - lambda dt)^k over its first two decades, and converges."""
