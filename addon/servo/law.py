@@ -281,7 +281,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
     lower, upper = velocity_bounds(q, limits, dt)
     velocity, s, saturated = scale_into_box(primary, secondary, null_space, lower, upper, scale)
     bent = False
-    if s < BEND_BELOW and _held_by_a_range(velocity, saturated, lower, upper, limits):
+    if s < BEND_BELOW and _held_by_a_range(primary, velocity, saturated, lower, upper, limits):
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
                                                     velocity, s, saturated)
     return StepResult(velocity, s, m, critical, saturated, bent, split.weak, gain)
@@ -306,16 +306,19 @@ def _secondary_boost(z, wanted, joints):
 BEND_BELOW = 0.1
 
 
-def _held_by_a_range(velocity, saturated, lower, upper, limits):
-    """Whether a joint the scaled step holds at a bound is held by its range (the step would take it past
-    its limit: a bound tighter than its speed limit), not only by its speed limit. Measured on Rigify with
-    the human gaze and a slow trunk (0.04 rad/s), the one-frame tracking of a gaze shift scaled below 0.1
-    by the speeds alone was bent into another direction of the image (tests/blender/test_convergence.py)."""
+def _held_by_a_range(primary, velocity, saturated, lower, upper, limits):
+    """Whether the main task ``primary`` pushes a joint the scaled step holds at a bound into a bound its range
+    sets (the step would take it past its limit: a bound tighter than its speed limit), not only into its
+    speed limit. A joint resting at its limit that the task does not push does not count. Measured on
+    Rigify with the human gaze and a slow trunk (0.04 rad/s), the one-frame tracking of a gaze shift scaled
+    below 0.1 by the speeds alone was bent into another direction of the image
+    (tests/blender/test_convergence.py)."""
     if not saturated.any():
         return True
     tolerance = 1e-9 * (1.0 + np.abs(velocity))
-    by_range = ((velocity <= lower + tolerance) & (lower > limits.min_velocity)) | \
-               ((velocity >= upper - tolerance) & (upper < limits.max_velocity))
+    push = 1e-12 * (1.0 + float(np.abs(primary).max()))
+    by_range = ((velocity <= lower + tolerance) & (lower > limits.min_velocity) & (primary < -push)) | \
+               ((velocity >= upper - tolerance) & (upper < limits.max_velocity) & (primary > push))
     return bool((by_range & saturated).any())
 
 

@@ -342,17 +342,14 @@ def _ancestry(armature, eye, root):
         bone = bone.parent
 
 
-def bake(scene, armature, monkeypatch):
-    """The bake's error norm per frame (after each frame's step) and every step's StepResult (``critical``
-    also set on a step that starts with an axis past its activation threshold)."""
-    results = []
+def _baked(scene, armature, monkeypatch, record):
+    """The bake's error norm per frame (after each frame's step); ``record(H, error, q, dt, limits, law, rest,
+    result)`` is told of every step of the law."""
     original = session_module.servo_step
 
-    def recording(H, error, q, dt, limits, settings, *rest):
-        result = original(H, error, q, dt, limits, settings, *rest)
-        low, high = limits.thresholds(settings.rho)
-        zone = bool(((np.asarray(q) < low) | (np.asarray(q) > high)).any())      # an axis in its critical zone
-        results.append(result._replace(critical=result.critical | zone))
+    def recording(H, error, q, dt, limits, law, *rest):
+        result = original(H, error, q, dt, limits, law, *rest)
+        record(H, error, q, dt, limits, law, rest, result)
         return result
 
     monkeypatch.setattr(session_module, "servo_step", recording)
@@ -360,7 +357,20 @@ def bake(scene, armature, monkeypatch):
     while not job.done:
         job.advance()
     job.finish()
-    return np.array([np.linalg.norm(e) for e in job.errors]), results
+    return np.array([np.linalg.norm(e) for e in job.errors])
+
+
+def bake(scene, armature, monkeypatch):
+    """The bake's error norm per frame and every step's StepResult (``critical`` also set on a step that
+    starts with an axis past its activation threshold)."""
+    results = []
+
+    def record(H, error, q, dt, limits, settings, rest, result):
+        low, high = limits.thresholds(settings.rho)
+        zone = bool(((np.asarray(q) < low) | (np.asarray(q) > high)).any())      # an axis in its critical zone
+        results.append(result._replace(critical=result.critical | zone))
+
+    return _baked(scene, armature, monkeypatch, record), results
 
 
 def _never_rises(norms):
@@ -409,14 +419,14 @@ STYLES = [("PAPER", "NONE"), ("PAPER", "GRADIENT"), ("PAPER", "REDUNDANCY"),
 
 
 #: Measured on Debian's Blender 4.3.2 only (``make test-blender``; the wheels 4.2.23, 4.5.15 and 5.0.1 pass),
-#: not yet understood, kept as expected failures (not called done): on the Minetest player (a two-bone chain,
-#: 6 joints) with the human gaze, REDUNDANCY and the twist bound, the error falls as on 5.0 to 2.7e-5, then
-#: one step, whose joint velocity is 0.009 rad/s where 5.0's is 0.038 (the same gaze state, no drift
-#: correction), leaves 1.9e-4 (circle, frame 16); on the law before the speed-limit rule the same happened
-#: to the sphere and point (3.3e-4 -> 5.1e-4, frame 21)
+#: not yet understood, kept as an expected failure (not called done): on the Minetest player (a two-bone chain,
+#: 6 joints) with the human gaze, REDUNDANCY and the twist bound, the circle's error falls as on 5.0 to
+#: 2.7e-5, then one step, whose joint velocity is 0.009 rad/s where 5.0's is 0.038 (the same gaze state, no
+#: drift correction), leaves 1.9e-4 (frame 16). (Before the speed-limit rule of the final guarantee and the
+#: goal's placement of the tenth session's last changes, the sphere and point failed there instead: 3.3e-4 ->
+#: 5.1e-4 at frame 21; it passes now.)
 KNOWN_ON_BLENDER_4_3 = {
     "circle": "Blender 4.3.2: one step near convergence raises the error 2.7e-5 -> 1.9e-4 (frame 16)",
-    "sphere_and_point": "Blender 4.3.2: one step near convergence raised the error 3.3e-4 -> 5.1e-4 (frame 21)",
 }
 
 
@@ -448,25 +458,17 @@ def test_speed_limits_bind_the_task_is_scaled_as_a_whole_never_bent(rig, kinds, 
     """The issue-10 rule where limits bind, on real rigs: the steps the speed limits cut report
     ``task_scale`` < 1 and move the image by that share of the unlimited law's step, H q' = s H q'_free
     (the task's direction kept, as ``tests/servo/test_split.py`` checks on the core alone); none is bent."""
-    from addon.servo import JointLimits
+    from addon.servo import JointLimits, servo_step
     scene, armature = build(rig, KINDS[kinds], binding=False, style=style)
     settings = armature.eye_servo
     settings.body_speed, settings.eye_speed = SLOW_BODY_SPEED, SLOW_EYE_SPEED
     steps = []
-    original = session_module.servo_step
 
-    def recording(H, error, q, dt, limits, law, *rest):
-        result = original(H, error, q, dt, limits, law, *rest)
-        free = original(H, error, q, dt, JointLimits.unlimited(limits.size), law, *rest)
+    def record(H, error, q, dt, limits, law, rest, result):
+        free = servo_step(H, error, q, dt, JointLimits.unlimited(limits.size), law, *rest)
         steps.append((np.asarray(H), result, free))
-        return result
 
-    monkeypatch.setattr(session_module, "servo_step", recording)
-    job = Bake(scene, armature, 1, FRAMES, bpy.context.evaluated_depsgraph_get)
-    while not job.done:
-        job.advance()
-    job.finish()
-    norms = np.array([np.linalg.norm(e) for e in job.errors])
+    norms = _baked(scene, armature, monkeypatch, record)
     _never_rises(norms)
     scaled = [(H, result, free) for H, result, free in steps if result.task_scale < 1.0]
     assert len(scaled) >= 3, [round(result.task_scale, 3) for _, result, _ in steps]

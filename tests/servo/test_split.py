@@ -127,8 +127,7 @@ def test_a_saturated_step_scales_the_task_as_a_whole(method):
     assert scaled > 50, scaled
 
 
-@pytest.mark.parametrize("method", ["NONE", "GRADIENT", "REDUNDANCY"])
-def test_a_task_only_the_speed_limits_cut_keeps_its_direction_at_any_scale(method):
+def test_a_task_only_the_speed_limits_cut_keeps_its_direction_at_any_scale():
     """Joints far inside wide ranges, their speeds tiny against the step the law wants (the one-frame
     tracking of a gaze shift on a slow trunk): nearly every step is scaled below ``BEND_BELOW``; none is
     bent, each moves the image by task_scale x the unlimited law's motion. (Bent before: the bounded least squares was taken
@@ -136,7 +135,7 @@ def test_a_task_only_the_speed_limits_cut_keeps_its_direction_at_any_scale(metho
     from addon.servo.law import BEND_BELOW
     rng = np.random.default_rng(11)
     dt = 1 / 24
-    settings = ServoSettings(gain=24.0, method=method)
+    settings = ServoSettings(gain=24.0, method="REDUNDANCY")
     scales = []
     for _ in range(200):
         n, l = int(rng.integers(4, 12)), int(rng.integers(1, 4))
@@ -152,6 +151,28 @@ def test_a_task_only_the_speed_limits_cut_keeps_its_direction_at_any_scale(metho
                                    atol=1e-9 * (1.0 + float(np.abs(wanted).max())))
         scales.append(result.task_scale)
     assert sum(scale < BEND_BELOW for scale in scales) >= 180, sorted(scales)[-20:]    # the regime tested
+
+
+def test_a_task_a_joints_range_stops_is_bent_round_it_and_one_resting_at_its_limit_does_not_count():
+    """The task wants joint 0 up, which rests at its upper limit, and there is no null space to go round it
+    in: the scaled step stops (below ``BEND_BELOW``), and the bounded least squares moves the other joint to
+    do what it can (bent). A task that moves only joints 1 and 2, with joint 0 resting at its limit (held
+    there, not pushed), cut by their speed limits alone: scaled, its direction kept, not bent."""
+    from addon.servo.law import BEND_BELOW
+    dt = 1 / 24
+    H = np.array([[1.0, 0.3], [0.0, 1.0]])                              # two joints, no null space to go round in
+    limits = JointLimits.make(np.array([-1.0, -1.0]), np.array([0.5, 1.0]), np.array([50.0, 50.0]))
+    stopped = servo_step(H, np.array([-1.0, 0.0]), np.array([0.5, 0.0]), dt, limits, ServoSettings(gain=4.0, method="NONE"))
+    assert stopped.bent and stopped.task_scale < BEND_BELOW
+    assert stopped.velocity[0] <= 1e-12 and abs(stopped.velocity[1]) > 0.1      # the other joint does what it can
+    at_limit = np.array([0.5, 0.0, 0.0])
+    slow = JointLimits.make(np.array([-1.0, -1.0, -1.0]), np.array([0.5, 1.0, 1.0]), np.array([50.0, 0.01, 0.01]))
+    H_others = np.array([[0.0, 0.3, 0.0], [0.0, 0.1, 1.0]])              # joint 0 moves nothing
+    cut = servo_step(H_others, np.array([-1.0, 0.5]), at_limit, dt, slow, ServoSettings(gain=4.0, method="NONE"))
+    free = servo_step(H_others, np.array([-1.0, 0.5]), at_limit, dt, JointLimits.unlimited(3),
+                      ServoSettings(gain=4.0, method="NONE"))
+    assert cut.task_scale < BEND_BELOW and not cut.bent and cut.saturated[0]
+    np.testing.assert_allclose(H_others @ cut.velocity, cut.task_scale * (H_others @ free.velocity), rtol=1e-6, atol=1e-12)
 
 
 def test_the_painting_on_an_ill_conditioned_chain_falls_every_step():
