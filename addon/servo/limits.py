@@ -177,13 +177,27 @@ def braking_weight(position, low_start, low_stop, high_start, high_stop):
     return t * t * (3.0 - 2.0 * t)
 
 
-def _minimum_norm_combination(gram, targets):
+def _minimum_norm_combination(gram, targets, rank):
     """y with F F^T y = s for the rows F of the braked axes (so a* = F^T y = F^+ s, eq. 11), from their
-    Gram matrix ``gram`` = F F^T, with closed forms for the one- and two-axis cases met nearly every frame."""
-    if len(targets) == 1:
+    Gram matrix ``gram`` = F F^T, with closed forms for the one- and two-axis cases met nearly every frame.
+
+    ``rank``: the most F can have, the kernel's size. With more braked axes than that, F F^T is singular
+    by construction; its smallest eigenvalues are only the rounding of the kernel's projector (which carries
+    the weak directions' error: 1e-5 measured), and inverting them threw the step out of the null space (the
+    Minetest player on Blender 4.3: an image motion 65 times the task's, the error 2.7e-5 -> 1.9e-4). So only
+    the ``rank`` largest are inverted."""
+    count = len(targets)
+    if count == 1:
         g = float(gram[0, 0])
         return np.array([targets[0] / g if g > 1e-20 else 0.0])
-    if len(targets) == 2:
+    if rank < count:
+        values, vectors = np.linalg.eigh(gram)            # ascending
+        kept = vectors[:, count - max(rank, 0):]
+        top = values[count - max(rank, 0):]
+        usable = top > 1e-12 * max(float(values[-1]), 1e-300)
+        kept, top = kept[:, usable], top[usable]
+        return kept.dot(kept.T.dot(np.asarray(targets, dtype=float)) / top)
+    if count == 2:
         g00, g01, g11 = float(gram[0, 0]), float(gram[0, 1]), float(gram[1, 1])
         det = g00 * g11 - g01 * g01
         if det > 1e-10 * g00 * g11:
@@ -257,7 +271,8 @@ def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=Non
         columns = null_space.kernel_columns(joints)
         if scale is not None:
             columns = scale[:, None] * columns * scale.take(joints)
-        correction = columns.dot(_minimum_norm_combination(columns.take(joints, axis=0), targets))
+        correction = columns.dot(_minimum_norm_combination(columns.take(joints, axis=0), targets,
+                                                           null_space.kernel_size))
         velocity = (primary + correction).tolist()
         within, new = check_step(velocity, dt, x, rows, joints)
         if not new:

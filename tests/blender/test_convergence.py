@@ -418,25 +418,10 @@ STYLES = [("PAPER", "NONE"), ("PAPER", "GRADIENT"), ("PAPER", "REDUNDANCY"),
           ("HUMAN", "NONE"), ("HUMAN", "GRADIENT"), ("HUMAN", "REDUNDANCY")]
 
 
-#: Measured on Debian's Blender 4.3.2 only (``make test-blender``; the wheels 4.2.23, 4.5.15 and 5.0.1 pass),
-#: not yet understood, kept as an expected failure (not called done): on the Minetest player (a two-bone chain,
-#: 6 joints) with the human gaze, REDUNDANCY and the twist bound, the circle's error falls as on 5.0 to
-#: 2.7e-5, then one step, whose joint velocity is 0.009 rad/s where 5.0's is 0.038 (the same gaze state, no
-#: drift correction), leaves 1.9e-4 (frame 16). (Before the speed-limit rule of the final guarantee and the
-#: goal's placement of the tenth session's last changes, the sphere and point failed there instead: 3.3e-4 ->
-#: 5.1e-4 at frame 21; it passes now.)
-KNOWN_ON_BLENDER_4_3 = {
-    "circle": "Blender 4.3.2: one step near convergence raises the error 2.7e-5 -> 1.9e-4 (frame 16)",
-}
-
-
 @pytest.mark.parametrize("style, method", STYLES)
 @pytest.mark.parametrize("kinds", ["four_points", "sphere_and_point", "polygon", "line_and_point", "circle", "cylinder"])
 @pytest.mark.parametrize("rig", list(RIGS))
-def test_joint_limits_bind_no_step_is_bent_and_it_still_converges(rig, kinds, style, method, monkeypatch, request):
-    if (rig, style, method) == ("minetest", "HUMAN", "REDUNDANCY") and kinds in KNOWN_ON_BLENDER_4_3 \
-            and bpy.app.version[:2] == (4, 3):
-        request.applymarker(pytest.mark.xfail(reason=KNOWN_ON_BLENDER_4_3[kinds], strict=False))
+def test_joint_limits_bind_no_step_is_bent_and_it_still_converges(rig, kinds, style, method, monkeypatch):
     scene, armature = build(rig, KINDS[kinds], binding=True, method=method, style=style)
     norms, results = bake(scene, armature, monkeypatch)
     assert norms[0] > 0.05, norms[0]

@@ -125,3 +125,38 @@ def test_speed_limits_allow_a_fast_eye_and_a_slow_spine():
     result = servo_step(H, np.array([1.0, -0.5]), np.zeros(9), DT, limits)
     assert np.all(np.abs(result.velocity) <= speeds * (1 + 1e-12))
     np.testing.assert_allclose(H @ result.velocity, result.task_scale * -3.0 * np.array([1.0, -0.5]), rtol=1e-6, atol=1e-9)
+
+
+def test_more_braked_axes_than_kernel_dimensions_keep_the_step_in_the_null_space():
+    """REDUNDANCY braking two axes with a one-dimensional kernel (eq. 11: F = (D E)_S is 2 x 1, F F^T
+    singular by construction): the braking stays in the null space, so the image moves exactly as the
+    unlimited law asks. The step of the Minetest player (glTF, 6 joints, a circle: 5 rows, three of them
+    weak) at frame 16 on Debian's Blender 4.3, where the rounding of the kernel's projector was inverted
+    as a second kernel direction: its image motion was 65 times the task's, and the error rose 2.7e-5 ->
+    1.9e-4 (tests/blender/test_convergence.py)."""
+    H = np.array([
+        [-0.1655426248312244, 1.4815006182631825, -3.350169285827418, 0.04282921287805452, 1.5793130151280708,
+         -0.9005555639143967],
+        [-1.5295656179684798, 0.049560198341365554, 0.1902953030614104, -1.5670058401787554, -0.0006116469711654807,
+         0.12338897495795664],
+        [0.012066536924121945, -0.0006362260393621751, 0.0027603513950938603, 0.0032996099008985023,
+         -0.0006465094280817393, 0.0005791113354487314],
+        [-0.001781943906145232, -0.0003564118864623932, 0.002855812821647788, -0.0002960133201829308,
+         -0.0004416593982841093, 0.000983747662034829],
+        [0.015349971654530814, 9.184510814422806e-06, -0.0023691059335259547, 0.0048987693712919745,
+         0.00018996227662829065, 0.00014708363249382045]])
+    error = np.array([1.195999750409904e-05, 1.2590526684782416e-05, -6.5749690410931046e-06, -1.3732547518198934e-05,
+                      1.4473302329889512e-05])
+    q = np.array([-0.02939373650806282, 0.09724176792634368, 0.03394750976373108, 0.03811965265155336,
+                  0.10854799951369207, -0.031304646909322144])
+    weights = np.array([0.30000001192092896] * 3 + [3.0000000000000004] * 3)      # (as the rig gave them)
+    twist = 0.11999999731779099
+    limits = JointLimits.make(np.array([-0.5, -twist, -0.5, -0.5, -twist, -0.5]),
+                              np.array([0.5, twist, 0.5, 0.5, twist, 0.5]), np.array([2.0, 2.0, 2.0, 12.0, 12.0, 12.0]))
+    dt = 1 / 24
+    settings = ServoSettings(gain=5.0, method="REDUNDANCY")
+    free = servo_step(H, error, q, dt, JointLimits.unlimited(6), ServoSettings(gain=5.0, method="NONE"), weights)
+    for nudge in np.linspace(-1e-6, 1e-6, 9):                 # the rounding that flipped it, and around it
+        step = servo_step(H, error, q + nudge, dt, limits, settings, weights)
+        assert step.critical.sum() == 2 and step.rank == 5
+        np.testing.assert_allclose(H @ step.velocity, H @ free.velocity, rtol=1e-4, atol=1e-9)
