@@ -187,13 +187,15 @@ def _minimum_norm_combination(gram, targets, rank):
     Minetest player on Blender 4.3: an image motion 65 times the task's, the error 2.7e-5 -> 1.9e-4). So only
     the ``rank`` largest are inverted."""
     count = len(targets)
+    if rank <= 0:
+        return np.zeros(count)
     if count == 1:
         g = float(gram[0, 0])
         return np.array([targets[0] / g if g > 1e-20 else 0.0])
     if rank < count:
         values, vectors = np.linalg.eigh(gram)            # ascending
-        kept = vectors[:, count - max(rank, 0):]
-        top = values[count - max(rank, 0):]
+        kept = vectors[:, count - rank:]
+        top = values[count - rank:]
         usable = top > 1e-12 * max(float(values[-1]), 1e-300)
         kept, top = kept[:, usable], top[usable]
         return kept.dot(kept.T.dot(np.asarray(targets, dtype=float)) / top)

@@ -159,4 +159,6 @@ def test_more_braked_axes_than_kernel_dimensions_keep_the_step_in_the_null_space
     for nudge in np.linspace(-1e-6, 1e-6, 9):                 # the rounding that flipped it, and around it
         step = servo_step(H, error, q + nudge, dt, limits, settings, weights)
         assert step.critical.sum() == 2 and step.rank == 5
-        np.testing.assert_allclose(H @ step.velocity, H @ free.velocity, rtol=1e-4, atol=1e-9)
+        braking = step.velocity - free.velocity
+        assert np.abs(braking).max() > 1e-3                      # the axes are braked (it is not the free step)
+        np.testing.assert_allclose(H @ step.velocity, H @ free.velocity, rtol=1e-4, atol=1e-9)   # in the kernel
