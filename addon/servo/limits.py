@@ -13,6 +13,7 @@
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -177,35 +178,71 @@ def braking_weight(position, low_start, low_stop, high_start, high_stop):
     return t * t * (3.0 - 2.0 * t)
 
 
-def _minimum_norm_combination(gram, targets, rank):
-    """y with F F^T y = s for the rows F of the braked axes (so a* = F^T y = F^+ s, eq. 11), from their
+#: the image motion the braking may leak out of the kernel, relative to the task's: the braked axes'
+#: Gram eigenvalues within ``LEAK`` of what the projector's rounding can make are not inverted
+LEAK = 1e-4
+
+
+def rounding_floor(null_space):
+    """The eigenvalue of the braked axes' Gram (D P D)[S, S] below which it is the projector's rounding.
+
+    Each entry of P carries an error up to e = ``projector_error``; the combination y = (F F^T)^+ s takes
+    it into the step as e |y| = e |s| / lambda, in the row space, which H D moves the image by up to
+    sigma_max times. The brake's targets s are parts of the main task's step, |s| <= |J1^+ lambda e1|
+    <= |lambda e1| / sigma_min: so an eigenvalue lambda at least kappa e / LEAK (kappa = sigma_max /
+    sigma_min) leaks at most LEAK of the task's image motion. With a joint scale D the Gram's entries
+    carry e d_i d_j: the floor is then times the largest d_i^2 of the braked axes."""
+    return null_space.top / null_space.smallest * null_space.projector_error / LEAK
+
+
+def _minimum_norm_combination(gram, targets, rank, floor=0.0):
+    """(y, cut): y with F F^T y = s for the rows F of the braked axes (so a* = F^T y = F^+ s, eq. 11), from their
     Gram matrix ``gram`` = F F^T, with closed forms for the one- and two-axis cases met nearly every frame.
 
+    Only the directions of F F^T above ``floor`` (``rounding_floor``) are inverted: below it, an
+    eigenvalue is the rounding of the kernel's projector, not a direction the kernel can brake in. A
+    joint the task fixes (its row of the kernel 0) showed 1.9e-11 of it, and its inverse threw the step
+    out of the null space: an image motion 19 times the task's, in another direction.
     ``rank``: the most F can have, the kernel's size. With more braked axes than that, F F^T is singular
-    by construction; its smallest eigenvalues are only the rounding of the kernel's projector (which carries
-    the weak directions' error: 1e-5 measured), and inverting them threw the step out of the null space (the
-    Minetest player on Blender 4.3: an image motion 65 times the task's, the error 2.7e-5 -> 1.9e-4). So only
-    the ``rank`` largest are inverted."""
+    by construction; its smallest eigenvalues are only that rounding (the Minetest player on Blender
+    4.3: an image motion 65 times the task's, the error 2.7e-5 -> 1.9e-4). So at most the ``rank``
+    largest are inverted. ``cut``: a direction was left out by ``floor`` alone."""
     count = len(targets)
     if rank <= 0:
-        return np.zeros(count)
+        return np.zeros(count), False
     if count == 1:
         g = float(gram[0, 0])
-        return np.array([targets[0] / g if g > 1e-20 else 0.0])
-    if rank < count:
-        values, vectors = np.linalg.eigh(gram)            # ascending
-        kept = vectors[:, count - rank:]
-        top = values[count - rank:]
-        usable = top > 1e-12 * max(float(values[-1]), 1e-300)
-        kept, top = kept[:, usable], top[usable]
-        return kept.dot(kept.T.dot(np.asarray(targets, dtype=float)) / top)
-    if count == 2:
+        if g > floor and g > 1e-20:
+            return np.array([targets[0] / g]), False
+        return np.zeros(1), g > 1e-20
+    if count == 2 and rank >= 2:
         g00, g01, g11 = float(gram[0, 0]), float(gram[0, 1]), float(gram[1, 1])
         det = g00 * g11 - g01 * g01
-        if det > 1e-10 * g00 * g11:
-            return np.array([(g11 * targets[0] - g01 * targets[1]) / det, (g00 * targets[1] - g01 * targets[0]) / det])
-    # F^+ s = F^T (F F^T)^+ s; the Gram squares the conditioning of F (rcond 1e-6 on F's singular values)
-    return np.linalg.lstsq(gram, np.array(targets), rcond=1e-12)[0]
+        half = 0.5 * (g00 + g11)
+        smallest = half - math.sqrt(max(half * half - det, 0.0))         # the 2 x 2 Gram's smaller eigenvalue
+        if smallest > floor and det > 1e-10 * g00 * g11:
+            return np.array([(g11 * targets[0] - g01 * targets[1]) / det,
+                             (g00 * targets[1] - g01 * targets[0]) / det]), False
+    values, vectors = np.linalg.eigh(gram)                # ascending
+    kept = vectors[:, count - min(rank, count):]
+    top = values[count - min(rank, count):]
+    above_rounding = top > 1e-12 * max(float(values[-1]), 1e-300)
+    usable = above_rounding & (top > floor)
+    kept, top = kept[:, usable], top[usable]
+    return kept.dot(kept.T.dot(np.asarray(targets, dtype=float)) / top), bool((above_rounding & ~usable).any())
+
+
+def _braking(null_space, joints, targets, scale, floor):
+    """(D E a*, whether a direction was left out under ``floor``) for the braked ``joints`` (eq. 11):
+    Q[:, S] (Q[S, S])^+ s with Q = D P D, the directions of Q[S, S] under ``floor`` (times the largest
+    d_S^2, the scale of its entries' error) left out."""
+    columns = null_space.kernel_columns(joints)
+    if scale is not None:
+        held = scale.take(joints)
+        columns = scale[:, None] * columns * held
+        floor = floor * float(held.max()) ** 2
+    combination, cut = _minimum_norm_combination(columns.take(joints, axis=0), targets, null_space.kernel_size, floor)
+    return columns.dot(combination), cut
 
 
 def check_step(velocity, dt, q, rows, skip=()):
@@ -259,6 +296,7 @@ def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=Non
     if null_space is None or null_space.kernel_size == 0:
         return None, mask, None
     stops = limits.threshold_rows(rho1)
+    floor = rounding_floor(null_space)
     wanted = velocity                                     # q'1 (the loop rebinds velocity)
     joints, targets = [], []
     new = critical
@@ -270,11 +308,10 @@ def redundancy_velocity(q, primary, null_space, limits, rho, rho1, dt, scale=Non
             gamma = braking_weight(x[k] + velocity[k] * dt, low_start, low_stop, high_start, high_stop)
             joints.append(k)
             targets.append(-gamma * wanted[k])           # eq. 12: (D E a)_k = -gamma_k q'1_k
-        columns = null_space.kernel_columns(joints)
-        if scale is not None:
-            columns = scale[:, None] * columns * scale.take(joints)
-        correction = columns.dot(_minimum_norm_combination(columns.take(joints, axis=0), targets,
-                                                           null_space.kernel_size))
+        correction, cut = _braking(null_space, joints, targets, scale, floor)
+        if cut and null_space.refine():       # a share under the floor: is it the rounding? ask the exact projector
+            floor = rounding_floor(null_space)
+            correction, _ = _braking(null_space, joints, targets, scale, floor)
         velocity = (primary + correction).tolist()
         within, new = check_step(velocity, dt, x, rows, joints)
         if not new:

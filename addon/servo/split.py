@@ -49,7 +49,8 @@ class TaskSplit:
     Ker (J1 D) through the projector P = I - V V^T (V: the m right singular vectors, made when first
     asked for): ``project(z)`` = P z, ``kernel_columns(S)`` = P[:, S], ``kernel_size`` = n - m."""
 
-    __slots__ = ("Hs", "top", "rank", "weak", "kernel_size", "_left", "_basis", "_squares", "_values", "_sigmas", "_rows")
+    __slots__ = ("Hs", "top", "rank", "weak", "kernel_size", "_left", "_basis", "_squares", "_values", "_sigmas", "_rows",
+                 "_rows_error")
 
     def __init__(self, Hs, top, rank, weak, left, basis, squares, values):
         self.Hs = Hs
@@ -63,10 +64,12 @@ class TaskSplit:
         self._values = values          # the same as a list
         self._sigmas = None
         self._rows = None if left else basis
+        self._rows_error = None
 
     @property
     def row_basis(self):
-        """V_m (n x m): an orthonormal basis of the row space of H D, V_m = (H D)^T U_m / sigma."""
+        """V_m (n x m): an orthonormal basis of the row space of H D, V_m = (H D)^T U_m / sigma (to
+        ``projector_error``; ``refine`` makes it orthonormal to rounding)."""
         rows = self._rows
         if rows is None:
             sigmas = self._sigmas
@@ -74,6 +77,32 @@ class TaskSplit:
                 sigmas = self._sigmas = np.sqrt(self._squares)
             rows = self._rows = self.Hs.T.dot(self._basis) / sigmas
         return rows
+
+    def refine(self):
+        """Make the row basis orthonormal to rounding (``_orthonormal``), its distance from it measured;
+        True when it was done now (the projector's columns and ``projector_error`` are then new), False
+        when it had been, or V came orthonormal from the n x n Gram."""
+        if self._rows_error is not None or not self._left:
+            return False
+        self._rows, self._rows_error = _orthonormal(self.row_basis)
+        return True
+
+    @property
+    def smallest(self):
+        """The smallest singular value of H D kept (the rank's)."""
+        return math.sqrt(self._values[0])
+
+    @property
+    def projector_error(self):
+        """How far the projector P = I - V V^T may be from the exact one, entry by entry: the row basis'
+        distance from orthonormal, max |V^T V - I|, and the rounding of its products (n eps). Made from
+        the l x l Gram (``left``), V is orthonormal only to about eps (sigma_max / sigma_min)^2 (4 times
+        that is taken) until ``refine`` measures it; from the n x n Gram, as eigh makes it."""
+        error = self._rows_error
+        if error is None:
+            error = (_ROW_BASIS_ROUNDING * self._values[-1] / self._values[0]) if self._left else \
+                self.rank * _EPS
+        return error + self.Hs.shape[1] * _EPS
 
     def project(self, z):
         """P z: the part of z (scaled coordinates) in Ker (J1 D), whose motion never moves the task (eq. 1)."""
@@ -123,6 +152,36 @@ class TaskSplit:
                 return (self.Hs.T.dot(solved) if left else solved), nu
         solved = basis.dot(coefficients / squares)
         return (self.Hs.T.dot(solved) if left else solved), nu
+
+
+_EPS = float(np.finfo(float).eps)
+#: the row basis' distance from orthonormal, as made from the l x l Gram: about eps kappa^2 (measured
+#: 1.9e-14 at kappa 14 and 7.8e-10 at kappa 4000, against 4.6e-14 and 3.5e-9), four times taken
+_ROW_BASIS_ROUNDING = 4.0 * _EPS
+#: the distance from orthonormal ``_orthonormal`` brings the row basis to
+ORTHONORMAL_TOLERANCE = 1e-14
+
+
+def _orthonormal(rows):
+    """(V, max |V^T V - I|) for the columns V = (H D)^T U / sigma, corrected toward orthonormal.
+
+    Made from the l x l Gram, V is orthonormal only to about eps kappa^2: 8e-10 for a task whose weakest
+    direction is 1/4000 of its strongest. Its projector I - V V^T is then wrong by as much, and a joint
+    the task fixes shows a kernel share of that rounding (1.9e-11 where it is 0), which the redundancy
+    scheme would invert (eq. 11). A Newton-Schulz step V (3 I - V^T V) / 2 takes the distance d to
+    about 3 d^2 / 4, its span (the row space of H D) kept; a QR when V is far from orthonormal."""
+    size = rows.shape[1]
+    for _ in range(4):
+        gram = rows.T.dot(rows)
+        gram.flat[::size + 1] -= 1.0
+        error = float(np.abs(gram).max())
+        if error <= ORTHONORMAL_TOLERANCE:
+            break
+        if error >= 0.5:                                   # (not met with the rank tolerance's 1e-6)
+            rows = np.linalg.qr(rows)[0]
+        else:
+            rows = rows - rows.dot(gram) * 0.5             # V (I - (V^T V - I) / 2)
+    return rows, error
 
 
 def _trust_damping(h, squares, reach, share=None):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from addon.servo import JointLimits, ServoSettings, joint_limit_cost, servo_step
-from addon.servo.limits import braking_weight
+from addon.servo.limits import LEAK, braking_weight
 from campaign import run_campaign, summarize
 
 TRIALS = int(os.environ.get("EYE_SERVO_TRIALS", "10000"))
@@ -125,6 +125,95 @@ def test_speed_limits_allow_a_fast_eye_and_a_slow_spine():
     result = servo_step(H, np.array([1.0, -0.5]), np.zeros(9), DT, limits)
     assert np.all(np.abs(result.velocity) <= speeds * (1 + 1e-12))
     np.testing.assert_allclose(H @ result.velocity, result.task_scale * -3.0 * np.array([1.0, -0.5]), rtol=1e-6, atol=1e-9)
+
+
+def test_a_braked_joint_the_task_fixes_is_not_braked_through_the_projectors_rounding():
+    """REDUNDANCY braking a joint whose kernel share is 0 (e_k in the row space of H: the task fixes it)
+    on tasks with weak directions (1e-4 to 1e-2 of the strongest): eq. 11 has nothing to invert, and
+    the step's image motion is the unlimited law's. The projector's rounding (8e-10 at 1/4000 before
+    its row basis was made orthonormal) showed that joint a share of 1e-11, whose inverse moved the image
+    1.3 times the task's motion, in another direction, with ``task_scale`` 1 and not bent."""
+    rng = np.random.default_rng(11)
+    n, dt = 6, 1 / 24
+    limits = JointLimits.make(np.full(n, -0.5), np.full(n, 0.5), np.full(n, 50.0))
+    for _ in range(300):
+        W, _ = np.linalg.qr(np.column_stack((np.eye(n)[5], rng.normal(size=(n, 2)))))     # e_5 in the row space
+        U, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        singular = np.array([1.0, 10 ** rng.uniform(-4, -2), 10 ** rng.uniform(-4, -2)]) * 10 ** rng.uniform(-1, 1)
+        H = U @ np.diag(singular) @ W.T
+        error = rng.normal(size=3) * 0.01
+        q = rng.uniform(-0.3, 0.3, n)
+        push = servo_step(H, error, q, dt, JointLimits.unlimited(n), ServoSettings(gain=5.0, method="NONE"))
+        q[5] = 0.49 * np.sign(push.velocity[5])               # joint 5 near the limit the task pushes it to
+        free = servo_step(H, error, q, dt, JointLimits.unlimited(n), ServoSettings(gain=5.0, method="NONE"))
+        step = servo_step(H, error, q, dt, limits, ServoSettings(gain=5.0, method="REDUNDANCY"))
+        assert step.critical[5]                                # it is braked ...
+        wanted = H @ free.velocity
+        np.testing.assert_allclose(H @ step.velocity, step.task_scale * wanted, rtol=0,
+                                   atol=LEAK * np.linalg.norm(wanted))   # ... and the task is the law's (to LEAK)
+
+
+def test_a_kernel_share_at_the_projectors_rounding_is_not_inverted():
+    """eq. 11 inverts the braked axes' Gram (D P D)[S, S] only above ``rounding_floor``: a share a
+    projector wrong by 1e-15 can show (the joint's row of the kernel made 1e-16, its column rounding
+    noise) brakes nothing, while a real share of 1e-6 is braked exactly."""
+    from addon.servo.limits import redundancy_velocity
+
+    class Kernel:                        # a split's null-space interface, its projector given
+        kernel_size, top, smallest, projector_error = 2, 1.0, 1e-2, 1e-15
+
+        def __init__(self, P):
+            self.P = P
+
+        def kernel_columns(self, joints):
+            return self.P[:, joints]
+
+        def refine(self):                # (already exact)
+            return False
+
+    n, dt = 4, 1 / 24
+    limits = JointLimits.make(np.full(n, -0.5), np.full(n, 0.5), np.full(n, 50.0))
+    q, primary = np.array([0.0, 0.0, 0.0, 0.49]), np.array([0.1, -0.1, 0.05, 0.5])    # joint 3 pushed to its limit
+    for share, braked in ((1e-16, False), (1e-6, True)):
+        P = np.zeros((n, n))
+        P[:3, :3] = np.eye(3) * 0.5
+        P[3, 3] = share
+        P[:3, 3] = P[3, :3] = np.sqrt(share) * np.array([0.3, -0.2, 0.1]) if braked else [3e-16, -2e-16, 1e-16]
+        correction, mask, _ = redundancy_velocity(q, primary, Kernel(P), limits, 0.1, 0.5, dt, max_rounds=1)
+        assert mask[3]
+        if braked:                                         # the kernel swings the others to hold it exactly
+            np.testing.assert_allclose(correction[3], -primary[3], rtol=1e-9)
+        else:
+            assert correction is None or not np.abs(correction).any()
+
+
+def test_a_small_real_kernel_share_of_an_ill_conditioned_task_is_braked_exactly():
+    """A joint the kernel reaches by a share of about 1e-3, on tasks 1/4000 to 1/400 ill-conditioned:
+    the row basis' stated error (eps kappa^2) puts that share under the rounding floor, so the
+    projector is made exact (``TaskSplit.refine``) before deciding, and eq. 11 brakes it exactly."""
+    from addon.servo.limits import braking_weight as weight, redundancy_velocity
+    from addon.servo.split import split_task
+
+    rng = np.random.default_rng(5)
+    n, dt = 6, 1 / 24
+    limits = JointLimits.make(np.full(n, -0.5), np.full(n, 0.5), np.full(n, 50.0))
+    rows, stops = limits.check_rows(0.1, 0.0), limits.threshold_rows(0.5)
+    for _ in range(50):
+        near = np.eye(n)[5] + 0.03 * rng.normal(size=n)          # e_5 almost in the row space
+        W, _ = np.linalg.qr(np.column_stack((near, rng.normal(size=(n, 2)))))
+        U, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        H = U @ np.diag([1.0, 10 ** rng.uniform(-3, -2), 10 ** rng.uniform(-3.6, -2.6)]) @ W.T
+        split = split_task(H)
+        q = np.zeros(n)
+        q[5] = 0.45
+        primary = rng.normal(size=n) * 0.1
+        primary[5] = 0.5                                       # toward the limit
+        correction, mask, _ = redundancy_velocity(q, primary, split, limits, 0.1, 0.5, dt, max_rounds=1)
+        assert mask[5]
+        (low_start, high_start, *_), (low_stop, high_stop) = rows[5], stops[5]
+        gamma = weight(q[5] + primary[5] * dt, low_start, low_stop, high_start, high_stop)
+        np.testing.assert_allclose(correction[5], -gamma * primary[5], rtol=1e-6)
+        assert np.abs(H @ correction).max() < 1e-9 * np.abs(correction).max()     # in the kernel
 
 
 def test_more_braked_axes_than_kernel_dimensions_keep_the_step_in_the_null_space():

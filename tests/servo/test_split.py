@@ -7,7 +7,7 @@ import pytest
 
 from addon.servo import JointLimits, ServoSettings, servo_step
 from addon.servo.saturation import velocity_bounds
-from addon.servo.split import split_task
+from addon.servo.split import ORTHONORMAL_TOLERANCE, split_task
 
 
 def _matrix(rng, singular, n):
@@ -35,6 +35,32 @@ def test_a_well_conditioned_task_is_inverted_exactly_and_its_null_space_projecto
         assert np.abs(H @ P).max() < 1e-12                     # eq. 1: the null space never moves the task
         joints = [1, 4, 7]                                     # the columns the limit schemes use
         np.testing.assert_allclose(split.kernel_columns(joints), P[:, joints], atol=1e-15)
+
+
+def test_the_null_space_projector_is_exact_even_when_the_task_has_directions_far_weaker_than_its_strongest():
+    """The row basis V = (H D)^T U / sigma made from the l x l Gram is orthonormal only to about
+    eps (sigma_max / sigma_min)^2 (8e-10 at 1/4000), as ``projector_error`` says; ``refine`` corrects
+    it, so that P = I - V V^T is the projector on Ker H to rounding, and a joint the task fixes has no
+    kernel share (the redundancy scheme would invert that share, eq. 11)."""
+    rng = np.random.default_rng(7)
+    n = 6
+    for _ in range(200):
+        singular = np.array([1.0, 10 ** rng.uniform(-3, -1), 10 ** rng.uniform(-5, -3)]) * 10 ** rng.uniform(-1, 1)
+        W, _ = np.linalg.qr(np.column_stack((np.eye(n)[5], rng.normal(size=(n, 2)))))     # e_5 in the row space:
+        U, _ = np.linalg.qr(rng.normal(size=(3, 3)))                                      # the task fixes joint 5
+        H = U @ np.diag(singular) @ W.T
+        split = split_task(H)
+        assert split.rank == 3 and split.kernel_size == 3
+        V = split.row_basis                                    # as made: within its stated error
+        assert np.abs(V.T @ V - np.eye(3)).max() <= split.projector_error
+        assert split.refine() and not split.refine()
+        V = split.row_basis
+        assert np.abs(V.T @ V - np.eye(3)).max() <= ORTHONORMAL_TOLERANCE
+        assert split.projector_error < 2e-13
+        P = split.kernel_columns(list(range(n)))
+        E = np.linalg.svd(H)[2][3:].T                          # Ker H from numpy's SVD
+        np.testing.assert_allclose(P, E @ E.T, atol=2e-13)
+        assert abs(P[5, 5]) < 2e-13                            # joint 5 has no share in the kernel
 
 
 def test_a_weak_direction_is_exact_while_its_step_is_small_and_bounded_beyond():
