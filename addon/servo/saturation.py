@@ -154,7 +154,8 @@ def scale_into_box(primary, secondary, null_space, lower, upper, scale=None):
 def bounded_least_squares(A, b, lower, upper, scale, damping, max_iterations=None):
     """x in [lower, upper] minimizing |A (x / scale) - b|^2 + damping^2 |x / scale|^2 (active set).
 
-    ``A`` is J1 D (columns scaled by ``scale`` D); joints of scale 0 stay still. The small
+    ``A`` is J1 D (columns scaled by ``scale`` D); joints of scale 0 are locked and stay still, as in
+    ``scale_into_box``, even outside their range (where the box would push them back in). The small
     ``damping`` (the law passes 1e-9 x the largest singular value) makes the solution unique:
     the smallest motion among equals. The box bounds the motion.
     Follows Stark and Parker's bounded-variable least squares.
@@ -164,7 +165,8 @@ def bounded_least_squares(A, b, lower, upper, scale, damping, max_iterations=Non
     safe_scale = np.where(scale > 0.0, scale, 1.0)
     lo = np.where(movable, lower / safe_scale, 0.0)
     hi = np.where(movable, upper / safe_scale, 0.0)
-    still = np.minimum(np.maximum(0.0, lower), upper) / safe_scale
+    # a joint that cannot move keeps its one velocity; a locked one (scale 0) stays, even outside its range
+    still = np.where(scale > 0.0, np.minimum(np.maximum(0.0, lower), upper) / safe_scale, 0.0)
     y = np.where(movable, np.minimum(np.maximum(0.0, lo), hi), still)
     augmented = np.vstack([A, damping * np.eye(n)])
     target = np.concatenate([b, np.zeros(n)])

@@ -201,6 +201,22 @@ def test_a_task_a_joints_range_stops_is_bent_round_it_and_one_resting_at_its_lim
     np.testing.assert_allclose(H_others @ cut.velocity, cut.task_scale * (H_others @ free.velocity), rtol=1e-6, atol=1e-12)
 
 
+def test_a_locked_joint_outside_its_range_stays_still_in_a_bent_step_as_in_an_unbent_one():
+    """A joint of weight 0 is locked: it stays where it is, even outside its range (where the velocity
+    box would push it back in). The bounded least squares of a bent step moved it back by its bound
+    (19 of 3,000 random steps); the law's other steps (``scale_into_box``) never did."""
+    dt = 1 / 24
+    H = np.array([[1.0, 0.3, 0.5], [0.0, 1.0, -0.4]])
+    limits = JointLimits.make(np.array([-1.0, -1.0, -1.0]), np.array([0.5, 1.0, 1.0]), np.full(3, 50.0))
+    q = np.array([0.5, 0.0, 1.2])                                         # joint 2 past its upper limit, locked
+    weights = np.array([1.0, 1.0, 0.0])
+    bent = servo_step(H, np.array([-1.0, 0.0]), q, dt, limits, ServoSettings(gain=4.0, method="NONE"), weights)
+    assert bent.bent
+    assert bent.velocity[2] == 0.0 and abs(bent.velocity[1]) > 0.1
+    plain = servo_step(H, np.array([0.5, 0.0]), q, dt, limits, ServoSettings(gain=4.0, method="NONE"), weights)
+    assert not plain.bent and plain.velocity[2] == 0.0
+
+
 def test_the_painting_on_an_ill_conditioned_chain_falls_every_step():
     """Four points on a chain whose pivots lie nearly on one line (the eye's translations are weak, as
     on a spine): the error falls every step, as (1 - lambda dt)^k over its first two decades, and converges."""
