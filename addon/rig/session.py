@@ -25,7 +25,7 @@ import numpy as np
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
 from ..servo.binocular import parallel_task
-from ..servo.corrector import corrected_velocity, large_drift
+from ..servo.corrector import corrected_velocity, drift, needs_correction, next_reach_growth
 from ..servo.saturation import velocity_bounds
 from ..servo.features.torsion import torsion
 from ..servo.gaze_shift import GazeShift
@@ -242,6 +242,10 @@ class RigSession:
         self.eye_intrinsics = [intrinsics_of(camera, scene) for camera in self.chain.cameras]
         self.sides = ("left_", "right_") if self.chain.binocular else ("",)
         self.motion = TargetMotion() if settings.feedforward else None
+        # the weak directions' reach, grown while the steps it held back moved the image as predicted
+        # (measured after each step: a bake's; ``corrector.next_reach_growth``)
+        self.reach_growth = 1.0
+        self._reaching = {}
         self.human = settings.gaze_style == "HUMAN"
         self.shift = GazeShift()                  # the human gaze shift under way (its reference)
         self._tracking = {}                       # dt -> the law that tracks the shift's reference in one frame
@@ -359,10 +363,12 @@ class RigSession:
         return ChainState.read(self.chain)
 
     def reset_motion(self):
-        """Forget the target's motion and the gaze shift under way (another target, a jump in time)."""
+        """Forget the target's motion, the gaze shift under way and the reach the steps grew (another
+        target, a jump in time)."""
         if self.motion is not None:
             self.motion.reset()
         self.shift.reset()
+        self.reach_growth = 1.0
 
     def _human_gaze(self, error, q, dt):
         """(error, law, recentring velocity) of the human gaze: the error against the shift's reference,
@@ -513,6 +519,8 @@ class RigSession:
         if human and len(primitives) == 1 and primitives[0].kind in ROLL_FREE:
             for eye in used:
                 error, H, velocity = _with_torsion(error, H, velocity, views[eye][1], views[eye][0])
+        if self.reach_growth != 1.0:
+            law = self._reach_grown(law)
         try:
             result = servo_step(H, error, q, dt, self.limits, law, weights, velocity, walk,
                                 self.reach_weights, centring, self.eye_mask)
@@ -556,8 +564,11 @@ class RigSession:
         error, H = task_rows
         if after.size != error.size:
             return result, new_state, after
-        residual = large_drift(error, H, result.velocity, dt, after)
-        if residual is None:
+        residual = drift(error, H, result.velocity, dt, after)
+        # (a step the limits scaled gains nothing from a longer reach: its weak part would only scale it more)
+        self.reach_growth = next_reach_growth(self.reach_growth, result.held_back if result.task_scale == 1.0 else 0.0,
+                                              error, after, residual)
+        if not needs_correction(error, residual):
             return result, new_state, after
         q = state.q
         lower, upper = velocity_bounds(q, self.limits, dt)
@@ -571,6 +582,16 @@ class RigSession:
                 measure(new_state)
             return result, new_state, after
         return corrected_result, corrected, measured
+
+    def _reach_grown(self, law):
+        """``law`` with its ``weak_reach`` times ``reach_growth`` (made once per law and growth)."""
+        key = (id(law), self.reach_growth)
+        grown = self._reaching.get(key)
+        if grown is None:
+            if len(self._reaching) > 32:
+                self._reaching.clear()
+            grown = self._reaching[key] = (law, replace(law, weak_reach=law.weak_reach * self.reach_growth))
+        return grown[1]
 
     def _within_bone_turn(self, result, dt):
         """The step scaled as a whole (its direction kept; inside the limits, since q is) so that no

@@ -44,6 +44,37 @@ def large_drift(error, H, velocity, dt, after):
     return r if needs_correction(error, r) else None
 
 
+#: the weak directions' trust region (``split.py``, ``ServoSettings.weak_reach``) follows what the steps
+#: measure, as a trust region's radius does (More's update for Levenberg-Marquardt): while it holds back
+#: more than HELD_BACK_GROWS of the task's image motion (the error then lags exp(-lambda t)) and the step
+#: moved the image as H predicted (its drift below GROW_BELOW of the predicted motion, and a quarter of
+#: the drift that needs correcting, ``needs_correction``: a drift grows as the step's square), the next step's reach is
+#: doubled, up to MAX_REACH_GROWTH times the settings'; a drift above SHRINK_ABOVE of the motion or one that
+#: needs correcting, or a step it no longer holds back, halves it again (never below the settings')
+HELD_BACK_GROWS, GROW_BELOW, SHRINK_ABOVE, MAX_REACH_GROWTH = 0.002, 0.02, 0.05, 16.0
+
+
+def next_reach_growth(growth, held_back, error, after, residual):
+    """The factor on ``weak_reach`` for the next step, from this one's: ``growth`` it had, ``held_back``
+    the share of the task's image motion its trust region held back (``StepResult.held_back``), the
+    error before and ``after`` it, and its ``residual``: the drift from the linear prediction (``drift``)."""
+    if growth == 1.0 and held_back <= HELD_BACK_GROWS:
+        return 1.0                                         # (the usual step: nothing to weigh)
+    predicted = after - error - residual                  # H q' dt
+    drift2 = float(residual.dot(residual))
+    moved = float(predicted.dot(predicted))
+    # (tracking, the motion is large and the error small: the drift is also held to what needs no correction)
+    corrected2 = (DRIFT_SHARE * math.sqrt(float(error.dot(error))) + DRIFT_FLOOR) ** 2
+    # (a second-order drift grows as the square of the step: twice the reach, up to 4 times the drift)
+    if held_back > HELD_BACK_GROWS and drift2 < min(GROW_BELOW * GROW_BELOW * moved, corrected2 / 16.0):
+        return min(growth * 2.0, MAX_REACH_GROWTH)
+    if drift2 > corrected2:                                # a drift to correct: back to the settings' reach
+        return 1.0
+    if drift2 > SHRINK_ABOVE * SHRINK_ABOVE * moved or held_back <= HELD_BACK_GROWS:
+        return max(growth * 0.5, 1.0)
+    return growth
+
+
 def corrected_velocity(H, residual, velocity, dt, lower, upper, scale=None):
     """q'_c (n,): ``velocity`` less the weighted least-norm velocity whose image motion over ``dt`` is
     the drift ``residual``, clipped to the velocity box [lower, upper]; ``scale``: D = sqrt(weights)
@@ -54,7 +85,7 @@ def corrected_velocity(H, residual, velocity, dt, lower, upper, scale=None):
     # directions below RCOND x the largest singular value left out, as lstsq's rcond would
     velocity = np.asarray(velocity, dtype=float)
     try:
-        y, _ = split_task(H * d, RCOND, RCOND).solve(np.asarray(residual, dtype=float) / dt)
+        y, _, _ = split_task(H * d, RCOND, RCOND).solve(np.asarray(residual, dtype=float) / dt)
     except ServoError:                      # H D zero (or not finite): no motion undoes the drift
         return np.clip(velocity, lower, upper)
     return np.clip(velocity - d * y, lower, upper)

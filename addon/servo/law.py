@@ -107,7 +107,9 @@ class StepResult(NamedTuple):
     by the final guarantee; bent: the limits left no scaled step (task_scale below
     ``BEND_BELOW``) and the step reduces the error along another direction instead
     (bounded least squares); weak: how many directions of the task are weak (``split.py``);
-    gain: the lambda the step used (the settings' gain unless it exceeded MAX_GAIN_STEP / dt).
+    gain: the lambda the step used (the settings' gain unless it exceeded MAX_GAIN_STEP / dt);
+    held_back: the share of the task's image motion the weak directions' trust region held back this
+    step (0: none; ``split.TaskSplit.solve``).
     """
 
     velocity: np.ndarray
@@ -118,6 +120,7 @@ class StepResult(NamedTuple):
     bent: bool = False
     weak: int = 0
     gain: float = 0.0
+    held_back: float = 0.0
 
 
 def _check(H, error, q, dt, limits, weights, feature_velocity):
@@ -218,7 +221,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         reach_weights = np.asarray(reach_weights, dtype=float)
         if reach_weights.shape != (n,) or not math.isfinite(_add(reach_weights)) or reach_weights.min() < 0.0:
             raise ServoError(f"the reach weights must be {n} non-negative numbers")
-    primary, _ = split.solve(rate, settings.weak_reach / dt, reach_weights)   # (J1 D)^# d e1/dt, scaled coordinates
+    primary, _, held_back = split.solve(rate, settings.weak_reach / dt, reach_weights)   # (J1 D)^# d e1/dt, scaled coordinates
     if scale is not None:
         primary *= scale
 
@@ -256,7 +259,7 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         critical_axes = []
     if within and not critical_axes:                        # nothing braked, nothing past a limit: done
         none = np.zeros(n, dtype=bool)
-        return StepResult(candidate, 1.0, m, none, none, False, split.weak, gain)
+        return StepResult(candidate, 1.0, m, none, none, False, split.weak, gain, held_back)
 
     secondary = None
     critical = None
@@ -277,14 +280,14 @@ def servo_step(H, error, q, dt, limits=None, settings=ServoSettings(), weights=N
         velocity = primary + secondary
         within = tested if tested is not None else check_step(velocity.tolist(), dt, x, rows)[0]
     if within:
-        return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak, gain)
+        return StepResult(velocity, 1.0, m, critical, np.zeros(n, dtype=bool), False, split.weak, gain, held_back)
     lower, upper = velocity_bounds(q, limits, dt)
     velocity, s, saturated = scale_into_box(primary, secondary, null_space, lower, upper, scale)
     bent = False
     if s < BEND_BELOW and _held_by_a_range(primary, velocity, saturated, lower, upper, limits):
         velocity, s, saturated, bent = _unless_bent(Hs, primary, scale, lower, upper, 1e-9 * split.top,
                                                     velocity, s, saturated)
-    return StepResult(velocity, s, m, critical, saturated, bent, split.weak, gain)
+    return StepResult(velocity, s, m, critical, saturated, bent, split.weak, gain, held_back)
 
 
 def _secondary_boost(z, wanted, joints):

@@ -120,7 +120,8 @@ class TaskSplit:
         return columns
 
     def solve(self, rate, reach=math.inf, counted=None):
-        """(J1 D)^# r in scaled coordinates, and the damping nu it took (0: the exact inverse).
+        """((J1 D)^# r in scaled coordinates, the damping nu it took (0: the exact inverse), the share of
+        r's image motion (in the task's rank) that damping held back: 0 to 1).
 
         (H D)^T U diag(1 / (sigma^2 + nu t_i^2)) U^T r, with t_i = 0 for the strong directions and,
         for the weak ones, the smallest nu >= 0 that keeps their part of the velocity within
@@ -149,9 +150,13 @@ class TaskSplit:
                 y = [ci / (vi + di) for ci, vi, di in zip(c, values, damping)] + \
                     [ci / vi for ci, vi in zip(c[weak:], values[weak:])]
                 solved = basis.dot(y)
-                return (self.Hs.T.dot(solved) if left else solved), nu
+                # the image motion along u_i is (u_i^T r) sigma^2 / (sigma^2 + d_i): d_i / (sigma^2 + d_i) of it held back
+                along = c if left else [ci / math.sqrt(vi) for ci, vi in zip(c, values)]
+                held = sum((a * di / (vi + di)) ** 2 for a, vi, di in zip(along, values, damping))
+                total = sum(a * a for a in along)
+                return (self.Hs.T.dot(solved) if left else solved), nu, (math.sqrt(held / total) if total > 0.0 else 0.0)
         solved = basis.dot(coefficients / squares)
-        return (self.Hs.T.dot(solved) if left else solved), nu
+        return (self.Hs.T.dot(solved) if left else solved), nu, 0.0
 
 
 _EPS = float(np.finfo(float).eps)

@@ -225,8 +225,9 @@ def _desired_from_the_goal(armature, scene):
     assert np.linalg.norm(error) < 1e-5, error      # the goal pose sees exactly the desired features
 
 
-def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
-    """(scene, armature): the rig set up, targets placed from a goal pose, back at rest."""
+def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER", shift=1.0):
+    """(scene, armature): the rig set up, targets placed from a goal pose, back at rest; ``shift``: the
+    goal's angles that many times the suite's (a larger gaze shift)."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps = FPS
@@ -244,7 +245,7 @@ def build(rig, kinds, binding, method="REDUNDANCY", style="PAPER"):
     axes = [_anatomical_axes(armature, name, settings.camera) for name in chain]
     if axes[0] == (0, 1, 2):        # a spine that points up keeps X, Y, Z on every bone (the sample humanoid's
         axes = [(0, 1, 2)] * len(chain)     # eye bone points ahead: it keeps the goal the suite was written with)
-    goal = [_angles_about(bone_axes, *((0.04, twist, -0.03) if i % 2 else (-0.03, twist, 0.04)))
+    goal = [_angles_about(bone_axes, *(shift * a for a in ((0.04, twist, -0.03) if i % 2 else (-0.03, twist, 0.04))))
             for i, bone_axes in enumerate(axes)]
     if binding:
         # the trunk's twist limited just past the goal's: the way there binds
@@ -386,6 +387,29 @@ def test_no_limit_binds_the_error_decays_as_the_paper_says(rig, kinds, monkeypat
     assert norms[0] > 0.05, norms[0]                     # a real gaze shift, not a target already seen
     _never_rises(norms)
     assert all(r.task_scale == 1.0 and not r.bent for r in results)     # nothing bound
+    ideal = norms[0] * (1.0 - GAIN / FPS) ** np.arange(norms.size)
+    considered = ideal > 1e-3
+    deviation = np.abs(norms[considered] / ideal[considered] - 1.0)
+    assert deviation.max() <= 0.05, (deviation.max(), int(np.argmax(deviation)))
+    assert norms[-1] < 1e-4, norms[-1]
+
+
+#: the larger gaze shift's goal (times the suite's angles), and the kinds it is baked with
+LARGER_SHIFT, LARGER_SHIFT_KINDS = 1.5, ("point", "polygon", "four_points", "two_points", "sphere_and_point", "line",
+                                         "circle")
+
+
+@pytest.mark.parametrize("kinds", LARGER_SHIFT_KINDS)
+@pytest.mark.parametrize("rig", list(RIGS))
+def test_a_larger_gaze_shift_still_decays_as_the_paper_says(rig, kinds, monkeypatch):
+    """The goal's angles half as large again, no limit binding: the eye's translations the task needs (its
+    weak directions, ``split.py``) ask for steps past ``weak_reach`` for many frames. Held there, the error
+    lagged (1 - lambda dt)^k by up to 21 % (the Minetest player's four points; 11 % its painting); the reach
+    now grows while the steps it holds back move the image as H predicts (``corrector.next_reach_growth``)."""
+    scene, armature = build(rig, KINDS[kinds], binding=False, shift=LARGER_SHIFT)
+    norms, results = bake(scene, armature, monkeypatch)
+    _never_rises(norms)
+    assert all(r.task_scale == 1.0 and not r.bent for r in results)
     ideal = norms[0] * (1.0 - GAIN / FPS) ** np.arange(norms.size)
     considered = ideal > 1e-3
     deviation = np.abs(norms[considered] / ideal[considered] - 1.0)

@@ -3,7 +3,8 @@ prediction; the weighted least-norm velocity that removes the difference, inside
 
 import numpy as np
 
-from addon.servo.corrector import DRIFT_FLOOR, DRIFT_SHARE, corrected_velocity, drift, needs_correction
+from addon.servo.corrector import (DRIFT_FLOOR, DRIFT_SHARE, GROW_BELOW, HELD_BACK_GROWS, MAX_REACH_GROWTH, SHRINK_ABOVE,
+                                   corrected_velocity, drift, needs_correction, next_reach_growth)
 
 
 def test_the_drift_is_what_the_linear_prediction_missed():
@@ -68,3 +69,42 @@ def test_a_task_the_joints_cannot_move_leaves_the_velocity_as_it_is():
     velocity = np.array([0.5, -2.0, 0.1])
     got = corrected_velocity(np.zeros((2, 3)), np.array([1e-3, 0.0]), velocity, 1 / 24, np.full(3, -1.0), np.ones(3))
     np.testing.assert_array_equal(got, [0.5, -1.0, 0.1])
+
+
+def test_the_weak_directions_reach_grows_while_held_back_steps_move_as_predicted_and_shrinks_otherwise():
+    """``next_reach_growth``: doubled after a step its trust region held back (more than HELD_BACK_GROWS of
+    the image motion) whose drift was below GROW_BELOW of the predicted motion, up to MAX_REACH_GROWTH;
+    halved (not below 1) after a drift above SHRINK_ABOVE or a step it held nothing back."""
+    rng = np.random.default_rng(3)
+    H = rng.normal(size=(4, 7))
+    error = rng.normal(size=4) * 0.1
+    velocity = rng.normal(size=7)
+    dt = 1 / 24
+    velocity *= 0.2 * np.linalg.norm(error) / np.linalg.norm(H @ velocity * dt)     # a step of lambda dt = 0.2
+    predicted = H @ velocity * dt
+    size = np.linalg.norm(predicted)
+    unit = rng.normal(size=4)
+    unit /= np.linalg.norm(unit)
+
+    def after(share):                                      # the error after the step, its drift that share
+        return error + predicted + share * size * unit
+
+    held = 2 * HELD_BACK_GROWS
+
+    def growth(had, held_back, share):
+        error_after = after(share)
+        return next_reach_growth(had, held_back, error, error_after, drift(error, H, velocity, dt, error_after))
+
+    assert growth(1.0, held, 0.5 * GROW_BELOW) == 2.0
+    assert growth(MAX_REACH_GROWTH, held, 0.0) == MAX_REACH_GROWTH
+    assert growth(4.0, held, 0.5 * (GROW_BELOW + SHRINK_ABOVE)) == 4.0
+    assert growth(4.0, held, 2 * SHRINK_ABOVE) == 2.0
+    assert growth(4.0, 0.0, 0.0) == 2.0                                   # held nothing back
+    assert growth(1.0, 0.0, 2 * SHRINK_ABOVE) == 1.0
+    assert growth(1.0, held, 2 * SHRINK_ABOVE) == 1.0
+    tracking = error * 1e-2                                # a small error, a large motion (a target followed):
+    share = 2 * (DRIFT_SHARE * np.linalg.norm(tracking) + DRIFT_FLOOR) / size    # a drift small for the motion
+    #                                                        that needs correcting
+    assert share < GROW_BELOW
+    error_after = tracking + predicted + share * size * unit
+    assert next_reach_growth(8.0, held, tracking, error_after, drift(tracking, H, velocity, dt, error_after)) == 1.0

@@ -23,7 +23,7 @@ def test_a_well_conditioned_task_is_inverted_exactly_and_its_null_space_projecto
         H = _matrix(rng, rng.uniform(0.5, 3.0, 6), 9)
         split = split_task(H)
         rate = rng.normal(size=6)
-        velocity, nu = split.solve(rate, reach=np.inf)
+        velocity, nu, _ = split.solve(rate, reach=np.inf)
         assert split.rank == 6 and split.weak == 0 and nu == 0.0
         np.testing.assert_allclose(velocity, np.linalg.pinv(H) @ rate, rtol=1e-9, atol=1e-12)
         assert split.kernel_size == 3
@@ -70,16 +70,37 @@ def test_a_weak_direction_is_exact_while_its_step_is_small_and_bounded_beyond():
     assert split.weak == 1 and split.rank == 3
     U, sigma, Vt = np.linalg.svd(H)
     small = 1e-6 * U[:, 2]                                     # needs 1e-3 of joint velocity: within reach
-    velocity, nu = split.solve(small, reach=0.5)
+    velocity, nu, _ = split.solve(small, reach=0.5)
     assert nu == 0.0
     expected = np.linalg.pinv(H) @ small
     # the Gram matrix squares the conditioning (3e3 -> 9e6): 1e-9 of the step is its float64 precision
     np.testing.assert_allclose(velocity, expected, rtol=0, atol=1e-9 * np.linalg.norm(expected))
     large = 1e-2 * U[:, 2] + 0.3 * U[:, 0]                     # would need 10 units of joint velocity
-    velocity, nu = split.solve(large, reach=0.5)
+    velocity, nu, _ = split.solve(large, reach=0.5)
     weak_part = Vt[2] @ velocity
     assert nu > 0.0 and abs(weak_part) == pytest.approx(0.5, rel=1e-5)      # held at the reach
     np.testing.assert_allclose(Vt[0] @ velocity, 0.3 / sigma[0], rtol=1e-9)  # the strong one exact
+
+
+@pytest.mark.parametrize("rows", [3, 8])                   # fewer rows than joints (the l x l Gram), and more
+def test_the_share_of_the_image_motion_the_reach_holds_back_is_what_the_step_misses(rows):
+    """``solve``'s third value: |r - H D y| / |r| for a rate r in the task's range (the image motion the
+    trust region withheld, which makes the error lag exp(-lambda t)); 0 while the reach holds nothing."""
+    rng = np.random.default_rng(4)
+    n = 6
+    for _ in range(20):
+        singular = [3.0, 1.0, 10 ** rng.uniform(-3.5, -2)] + ([0.5, 0.2, 0.1][:min(rows, n) - 3])
+        H = _matrix(rng, singular, n) if rows <= n else rng.normal(size=(rows, 3)) @ _matrix(rng, singular[:3], n)
+        split = split_task(H, conditioning=0.1)
+        U, sigma, _ = np.linalg.svd(H)
+        rank = int((sigma > 1e-9 * sigma[0]).sum())
+        rate = U[:, :rank] @ rng.normal(size=rank) * 0.3      # in the task's range ...
+        rate += 0.02 * U[:, rank - 1]                          # ... its weakest direction past the reach
+        velocity, nu, held = split.solve(rate, reach=np.inf)
+        assert nu == 0.0 and held == 0.0
+        velocity, nu, held = split.solve(rate, reach=0.05)
+        assert nu > 0.0 and 0.0 < held < 1.0
+        assert held == pytest.approx(np.linalg.norm(rate - H @ velocity) / np.linalg.norm(rate), rel=1e-6)
 
 
 @pytest.mark.parametrize("rows", [3, 8])                   # fewer rows than joints (the l x l Gram), and more
@@ -100,13 +121,13 @@ def test_the_reach_counts_only_the_joints_it_weighs(rows):
     exact = np.linalg.pinv(H) @ rate
     counted = np.ones(n)
     counted[5] = 0.0
-    velocity, nu = split.solve(rate, reach=0.5, counted=counted)
+    velocity, nu, _ = split.solve(rate, reach=0.5, counted=counted)
     assert nu == 0.0                                         # only joint 5 asks for the long step: not counted
     np.testing.assert_allclose(velocity, exact, rtol=1e-7, atol=1e-9 * np.abs(exact).max())
-    velocity, nu = split.solve(rate, reach=0.5)              # all counted: held at the reach
+    velocity, nu, _ = split.solve(rate, reach=0.5)              # all counted: held at the reach
     assert nu > 0.0 and abs(weak @ velocity) == pytest.approx(0.5, rel=1e-5)
     counted[5] = 0.5                                         # half counted: the direction may go twice as far
-    velocity, nu = split.solve(rate, reach=0.5, counted=counted)
+    velocity, nu, _ = split.solve(rate, reach=0.5, counted=counted)
     share = np.linalg.norm(counted * weak)
     assert nu > 0.0 and abs(weak @ velocity) * share == pytest.approx(0.5, rel=1e-5)
 
@@ -117,7 +138,7 @@ def test_the_trust_region_varies_continuously_with_the_error():
     split = split_task(H, conditioning=0.1)
     U = np.linalg.svd(H)[0]
     sizes = np.linspace(0.0, 0.05, 2000)
-    steps = [split.solve(size * U[:, 2] + 0.01 * U[:, 0], reach=0.4) for size in sizes]
+    steps = [split.solve(size * U[:, 2] + 0.01 * U[:, 0], reach=0.4)[:2] for size in sizes]
     velocities = np.array([v for v, _ in steps])
     assert steps[0][1] == 0.0 and steps[-1][1] > 0.0                  # the reach starts to bind on the way
     lipschitz = (sizes[1] - sizes[0]) / 3e-3                          # the exact inverse's own slope, 1 / sigma
