@@ -186,12 +186,16 @@ LEAK = 1e-4
 def rounding_floor(null_space):
     """The eigenvalue of the braked axes' Gram (D P D)[S, S] below which it is the projector's rounding.
 
-    Each entry of P carries an error up to e = ``projector_error``; the combination y = (F F^T)^+ s takes
-    it into the step as e |y| = e |s| / lambda, in the row space, which H D moves the image by up to
-    sigma_max times. The brake's targets s are parts of the main task's step, |s| <= |J1^+ lambda e1|
-    <= |lambda e1| / sigma_min: so an eigenvalue lambda at least kappa e / LEAK (kappa = sigma_max /
-    sigma_min) leaks at most LEAK of the task's image motion. With a joint scale D the Gram's entries
-    carry e d_i d_j: the floor is then times the largest d_i^2 of the braked axes."""
+    e = ``projector_error`` bounds how far the image sees the projector off, |H D (P - P_exact)| <=
+    sigma_max e (on the l x l path e is taken from eps kappa^2 until the row basis is refined, which
+    over-states it by about kappa). The combination y = (F F^T)^+ s carries that error into the step's
+    image motion: at most sigma_max e |s| / lambda for an eigenvalue lambda. The brake's targets s are
+    parts of the step before braking (the main task's, |s| <= |lambda e1| / sigma_min, and the
+    caller's secondary task in the kernel): so an eigenvalue at least kappa e / LEAK (kappa =
+    sigma_max / sigma_min) leaks at most about LEAK of the task's image motion. With a joint scale D
+    the Gram's entries carry e d_i d_j: the floor is then times the largest d_i^2 of the braked axes.
+    A real share below the floor is not braked in the kernel: the final guarantee holds that joint
+    (``saturation.scale_into_box``)."""
     return null_space.top / null_space.smallest * null_space.projector_error / LEAK
 
 

@@ -97,11 +97,12 @@ class TaskSplit:
         """How far the projector P = I - V V^T may be from the exact one, entry by entry: the row basis'
         distance from orthonormal, max |V^T V - I|, and the rounding of its products (n eps). Made from
         the l x l Gram (``left``), V is orthonormal only to about eps (sigma_max / sigma_min)^2 (4 times
-        that is taken) until ``refine`` measures it; from the n x n Gram, as eigh makes it."""
+        that is taken) until ``refine`` measures it; from the n x n Gram, V is orthonormal but its weak
+        directions' span is off by about as much (eigh's eigenvectors of a Gram that squares kappa), which
+        no re-orthonormalisation corrects: that estimate stays."""
         error = self._rows_error
-        if error is None:
-            error = (_ROW_BASIS_ROUNDING * self._values[-1] / self._values[0]) if self._left else \
-                self.rank * _EPS
+        if error is None:      # (from the n x n Gram V is orthonormal, but its span is as far off: refine cannot help)
+            error = _ROW_BASIS_ROUNDING * self._values[-1] / self._values[0]
         return error + self.Hs.shape[1] * _EPS
 
     def project(self, z):
@@ -176,11 +177,11 @@ def _orthonormal(rows):
     scheme would invert (eq. 11). A Newton-Schulz step V (3 I - V^T V) / 2 takes the distance d to
     about 3 d^2 / 4, its span (the row space of H D) kept; a QR when V is far from orthonormal."""
     size = rows.shape[1]
-    for _ in range(4):
+    for passes in range(5):
         gram = rows.T.dot(rows)
         gram.flat[::size + 1] -= 1.0
-        error = float(np.abs(gram).max())
-        if error <= ORTHONORMAL_TOLERANCE:
+        error = float(np.abs(gram).max())                  # (of the rows returned)
+        if error <= ORTHONORMAL_TOLERANCE or passes == 4:
             break
         if error >= 0.5:                                   # (not met with the rank tolerance's 1e-6)
             rows = np.linalg.qr(rows)[0]

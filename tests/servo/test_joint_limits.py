@@ -127,27 +127,32 @@ def test_speed_limits_allow_a_fast_eye_and_a_slow_spine():
     np.testing.assert_allclose(H @ result.velocity, result.task_scale * -3.0 * np.array([1.0, -0.5]), rtol=1e-6, atol=1e-9)
 
 
-def test_a_braked_joint_the_task_fixes_is_not_braked_through_the_projectors_rounding():
-    """REDUNDANCY braking a joint whose kernel share is 0 (e_k in the row space of H: the task fixes it)
-    on tasks with weak directions (1e-4 to 1e-2 of the strongest): eq. 11 has nothing to invert, and
-    the step's image motion is the unlimited law's. The projector's rounding (8e-10 at 1/4000 before
+@pytest.mark.parametrize("fixed", ["one joint", "two together"])
+def test_a_braked_joint_the_task_fixes_is_not_braked_through_the_projectors_rounding(fixed):
+    """REDUNDANCY braking a joint whose kernel share is 0 (e_k in the row space of H: the task fixes it),
+    or two joints the kernel only moves together (e_4 - e_5 in the row space: their 2 x 2 Gram singular),
+    on tasks with weak directions (1e-4 to 1e-2 of the strongest): eq. 11 has no such direction to invert,
+    and the step's image motion is the unlimited law's. The projector's rounding (8e-10 at 1/4000 before
     its row basis was made orthonormal) showed that joint a share of 1e-11, whose inverse moved the image
     1.3 times the task's motion, in another direction, with ``task_scale`` 1 and not bent."""
     rng = np.random.default_rng(11)
     n, dt = 6, 1 / 24
     limits = JointLimits.make(np.full(n, -0.5), np.full(n, 0.5), np.full(n, 50.0))
+    row = np.eye(n)[5] if fixed == "one joint" else np.eye(n)[4] - np.eye(n)[5]
+    braked = [5] if fixed == "one joint" else [4, 5]
     for _ in range(300):
-        W, _ = np.linalg.qr(np.column_stack((np.eye(n)[5], rng.normal(size=(n, 2)))))     # e_5 in the row space
+        W, _ = np.linalg.qr(np.column_stack((row, rng.normal(size=(n, 2)))))             # in the row space
         U, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-        singular = np.array([1.0, 10 ** rng.uniform(-4, -2), 10 ** rng.uniform(-4, -2)]) * 10 ** rng.uniform(-1, 1)
+        weakest = 10 ** rng.uniform(-4, -2) if rng.uniform() < 0.5 else 1.0     # the fixed direction weak or strong
+        singular = np.array([weakest, 1.0, 10 ** rng.uniform(-4, -2)]) * 10 ** rng.uniform(-1, 1)
         H = U @ np.diag(singular) @ W.T
         error = rng.normal(size=3) * 0.01
         q = rng.uniform(-0.3, 0.3, n)
         push = servo_step(H, error, q, dt, JointLimits.unlimited(n), ServoSettings(gain=5.0, method="NONE"))
-        q[5] = 0.49 * np.sign(push.velocity[5])               # joint 5 near the limit the task pushes it to
+        q[braked] = 0.49 * np.sign(push.velocity[braked])   # near the limits the task pushes them to
         free = servo_step(H, error, q, dt, JointLimits.unlimited(n), ServoSettings(gain=5.0, method="NONE"))
         step = servo_step(H, error, q, dt, limits, ServoSettings(gain=5.0, method="REDUNDANCY"))
-        assert step.critical[5]                                # it is braked ...
+        assert step.critical[braked].all()                     # they are braked ...
         wanted = H @ free.velocity
         np.testing.assert_allclose(H @ step.velocity, step.task_scale * wanted, rtol=0,
                                    atol=LEAK * np.linalg.norm(wanted))   # ... and the task is the law's (to LEAK)
