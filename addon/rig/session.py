@@ -539,6 +539,8 @@ class RigSession:
             if task_rows is not None:
                 result, new_state, after = self._corrected(task_rows, result, state, new_state, after, measure, dt, weights,
                                                            writes_pose=not use_model)
+            else:                        # (a walk, an eye out of view: a step not weighed grows nothing)
+                self.reach_growth = 1.0
         return StepOutcome(new_state, reported, labels, reading.targets, result, primitives, after)
 
     def _measurer(self, depsgraph, use_model, primitives):
@@ -563,6 +565,7 @@ class RigSession:
         after it down."""
         error, H = task_rows
         if after.size != error.size:
+            self.reach_growth = 1.0
             return result, new_state, after
         residual = drift(error, H, result.velocity, dt, after)
         # (a step the limits scaled gains nothing from a longer reach: its weak part would only scale it more)

@@ -45,12 +45,15 @@ def large_drift(error, H, velocity, dt, after):
 
 
 #: the weak directions' trust region (``split.py``, ``ServoSettings.weak_reach``) follows what the steps
-#: measure, as a trust region's radius does (More's update for Levenberg-Marquardt): while it holds back
-#: more than HELD_BACK_GROWS of the task's image motion (the error then lags exp(-lambda t)) and the step
-#: moved the image as H predicted (its drift below GROW_BELOW of the predicted motion, and a quarter of
-#: the drift that needs correcting, ``needs_correction``: a drift grows as the step's square), the next step's reach is
-#: doubled, up to MAX_REACH_GROWTH times the settings'; a drift above SHRINK_ABOVE of the motion or one that
-#: needs correcting, or a step it no longer holds back, halves it again (never below the settings')
+#: measure, in the manner of a trust region's radius: while it holds back more than HELD_BACK_GROWS of
+#: the task's image motion (the error then lags exp(-lambda t)) and the step moved the image as H
+#: predicted (its drift below GROW_BELOW of the predicted motion, and a quarter of the drift that needs
+#: correcting, ``needs_correction``: a drift grows as the step's square), the next step's reach is
+#: doubled, up to MAX_REACH_GROWTH times the settings'; a drift above SHRINK_ABOVE of the motion halves
+#: it, and a drift that needs correcting takes it back to the settings'. Unlike More's update, a step it
+#: held nothing back also halves it (so it may alternate between held and free steps while the weak
+#: part is about the reach): kept instead, the grown reach let the BVH skeleton's four points run 7.1 %
+#: ahead of (1 - lambda dt)^k at the suite's goal, its weak steps' small drifts all one way
 HELD_BACK_GROWS, GROW_BELOW, SHRINK_ABOVE, MAX_REACH_GROWTH = 0.002, 0.02, 0.05, 16.0
 
 

@@ -408,6 +408,7 @@ def test_a_larger_gaze_shift_still_decays_as_the_paper_says(rig, kinds, monkeypa
     now grows while the steps it holds back move the image as H predicts (``corrector.next_reach_growth``)."""
     scene, armature = build(rig, KINDS[kinds], binding=False, shift=LARGER_SHIFT)
     norms, results = bake(scene, armature, monkeypatch)
+    assert norms[0] > 0.05, norms[0]
     _never_rises(norms)
     assert all(r.task_scale == 1.0 and not r.bent for r in results)
     ideal = norms[0] * (1.0 - GAIN / FPS) ** np.arange(norms.size)

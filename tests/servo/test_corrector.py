@@ -108,3 +108,7 @@ def test_the_weak_directions_reach_grows_while_held_back_steps_move_as_predicted
     assert share < GROW_BELOW
     error_after = tracking + predicted + share * size * unit
     assert next_reach_growth(8.0, held, tracking, error_after, drift(tracking, H, velocity, dt, error_after)) == 1.0
+    half = 0.5 * (DRIFT_SHARE * np.linalg.norm(tracking) + DRIFT_FLOOR) / size   # half the drift to correct:
+    assert half < GROW_BELOW                                # small for the motion, but twice the reach (four
+    error_after = tracking + predicted + half * size * unit  # times the drift) would need correcting: kept
+    assert next_reach_growth(4.0, held, tracking, error_after, drift(tracking, H, velocity, dt, error_after)) == 4.0
