@@ -32,16 +32,15 @@ def drift(error, H, velocity, dt, after):
     return after - error - H.dot(velocity) * dt
 
 
+def correction_bound(error):
+    """The size of drift above which a step is corrected: DRIFT_SHARE of the error before it plus DRIFT_FLOOR."""
+    return DRIFT_SHARE * math.sqrt(float(error.dot(error))) + DRIFT_FLOOR
+
+
 def needs_correction(error, residual):
-    """Whether the drift ``residual`` is more than DRIFT_SHARE of the error before the step plus DRIFT_FLOOR."""
-    bound = DRIFT_SHARE * math.sqrt(float(error.dot(error))) + DRIFT_FLOOR
+    """Whether the drift ``residual`` is more than ``correction_bound`` (a bake's every frame)."""
+    bound = correction_bound(error)
     return float(residual.dot(residual)) > bound * bound
-
-
-def large_drift(error, H, velocity, dt, after):
-    """The drift r when it ``needs_correction``, else None (arrays of floats; a bake's every frame)."""
-    r = drift(error, H, velocity, dt, after)
-    return r if needs_correction(error, r) else None
 
 
 #: the weak directions' trust region (``split.py``, ``ServoSettings.weak_reach``) follows what the steps
@@ -67,7 +66,7 @@ def next_reach_growth(growth, held_back, error, after, residual):
     drift2 = float(residual.dot(residual))
     moved = float(predicted.dot(predicted))
     # (tracking, the motion is large and the error small: the drift is also held to what needs no correction)
-    corrected2 = (DRIFT_SHARE * math.sqrt(float(error.dot(error))) + DRIFT_FLOOR) ** 2
+    corrected2 = correction_bound(error) ** 2
     # (a second-order drift grows as the square of the step: twice the reach, up to 4 times the drift)
     if held_back > HELD_BACK_GROWS and drift2 < min(GROW_BELOW * GROW_BELOW * moved, corrected2 / 16.0):
         return min(growth * 2.0, MAX_REACH_GROWTH)

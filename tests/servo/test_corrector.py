@@ -38,13 +38,13 @@ def test_the_correction_undoes_the_drift_by_the_least_weighted_motion():
 
 
 def test_a_large_drift_is_the_one_that_needs_correcting():
-    from addon.servo.corrector import large_drift
     H = np.eye(2)
     error, velocity, dt = np.array([0.1, 0.0]), np.array([-1.0, 0.0]), 0.05
     small = error + H @ velocity * dt + np.array([0.001, 0.0])
     large = error + H @ velocity * dt + np.array([0.01, 0.0])
-    assert large_drift(error, H, velocity, dt, small) is None
-    np.testing.assert_allclose(large_drift(error, H, velocity, dt, large), [0.01, 0.0], atol=1e-15)
+    assert not needs_correction(error, drift(error, H, velocity, dt, small))
+    assert needs_correction(error, drift(error, H, velocity, dt, large))
+    np.testing.assert_allclose(drift(error, H, velocity, dt, large), [0.01, 0.0], atol=1e-15)
 
 
 def test_the_correction_leaves_out_the_directions_below_rcond_as_least_squares_does():
