@@ -25,7 +25,7 @@ from .errors import RigError
 from .keys import replace_channel_keys, replace_keys
 from .paths import property_path
 from .prediction import Prediction
-from .session import RigSession, frame_time_step, gain_note
+from .session import RigSession, frame_time_step, gain_note, run_step, run_steps
 
 ERROR_PROPERTY = "eye_servo_error"
 
@@ -65,6 +65,7 @@ def reset():
     _rigs.clear()
     _reported.clear()
     _unpredictable.clear()
+    _scanned.clear()
     baking.clear()
 
 
@@ -172,7 +173,13 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
 def _advance(entry, armature, scene, depsgraph, frame, primitives=None, write=True):
     """One step of a live rig to ``frame`` (the targets ``primitives`` when predicted, else read from
     ``depsgraph``): the pose written (unless ``write`` is False: the caller writes ``entry.state``), the
-    error shown, the frame keyed when recording."""
+    error shown, the frame keyed when recording. What the Status says."""
+    return run_step(_advancing(entry, armature, scene, depsgraph, frame, primitives, write))
+
+
+def _advancing(entry, armature, scene, depsgraph, frame, primitives=None, write=True):
+    """``_advance`` as a generator of its law's steps (``RigSession.stepping``): ``run_steps`` takes many
+    rigs' together."""
     settings = armature.eye_servo
     session = entry.session
     use_model = entry.use_model
@@ -180,8 +187,8 @@ def _advance(entry, armature, scene, depsgraph, frame, primitives=None, write=Tr
     if not use_model:
         entry.state.write()
         depsgraph.update()
-    outcome = session.step(entry.state, depsgraph, dt, use_model=use_model, select=entry.perception,
-                           rest_q=entry.rest_q, primitives=primitives)
+    outcome = yield from session.stepping(entry.state, depsgraph, dt, use_model=use_model, select=entry.perception,
+                                          rest_q=entry.rest_q, primitives=primitives)
     entry.state, error, labels = outcome.state, outcome.error, outcome.labels
     entry.frame = frame
     if write:
@@ -209,7 +216,7 @@ def on_frame_change_pre(scene):
         return
     advance = max(1, scene.frame_step)
     here = scene.as_pointer()
-    stepped = []
+    serving, steppings = [], []
     for key, entry in list(_rigs.items()):
         prediction = entry.prediction
         if prediction is None or entry.scene != here or entry.frame + advance != frame or key in baking:
@@ -217,25 +224,26 @@ def on_frame_change_pre(scene):
         primitives = prediction.placed_at(frame)
         if primitives is None:
             continue
-        before = entry.state
         try:
             armature = entry.session.armature
             settings = armature.eye_servo
             if not settings.live or settings.record or settings.behavior.enabled \
                     or settings_signature(armature) != entry.signature:
                 continue                                  # (the post handler serves it, starts it again, or leaves it)
-            session = entry.session
-            session.static_root = True                    # (the root is checked after the evaluation: ``holds``)
-            try:
-                _advance(entry, armature, scene, None, frame, primitives, write=False)
-            finally:
-                session.static_root = False
-            entry.served = (frame, before)
-            stepped.append((key, entry))
-        except Exception:                                 # (a deleted rig, bad input): the post handler says why
+        except Exception:                                 # (a deleted rig): the post handler says why
             _forget_prediction(key, entry)
-    # the poses written after every step, one after the other: a crowd's frame is faster so than with each
-    # pose written after its step (README, Benchmarks)
+            continue
+        serving.append((key, entry, entry.state))
+        steppings.append(_served_before(entry, armature, scene, frame, primitives))
+    # every rig's step at once, their law's steps in batched calls (``run_steps``); then the poses written one
+    # after the other: a crowd's frame is faster so than with each pose written after its step (README, Benchmarks)
+    stepped = []
+    for (key, entry, before), outcome in zip(serving, run_steps(steppings)):
+        if isinstance(outcome, Exception):                # (bad input): the post handler says why
+            _forget_prediction(key, entry)
+            continue
+        entry.served = (frame, before)
+        stepped.append((key, entry))
     for key, entry in stepped:
         try:
             entry.state.write()
@@ -245,6 +253,17 @@ def on_frame_change_pre(scene):
                 entry.served[1].write()                   # (a write cut short: the pose as it was, if it can)
             except Exception:
                 pass
+
+
+def _served_before(entry, armature, scene, frame, primitives):
+    """``_advancing`` of a rig served before the evaluation: its root's frame taken as fixed while it steps
+    (checked after the evaluation: ``Prediction.holds``), its pose left for the caller to write."""
+    session = entry.session
+    session.static_root = True
+    try:
+        return (yield from _advancing(entry, armature, scene, None, frame, primitives, write=False))
+    finally:
+        session.static_root = False
 
 
 def _forget_prediction(key, entry):
@@ -260,10 +279,34 @@ def _notes(entry, dt):
     return "; ".join(note for note in notes if note)
 
 
+#: per scene (``as_pointer``): [its object count, its armatures, frames since they were scanned]
+_scanned = {}
+#: a scene's objects are scanned for armatures again when their number changes, and at least this often
+#: (frames): an armature added while another object was removed, between two frames, is served within it
+RESCAN_EVERY = 24
+
+
+def scene_armatures(scene):
+    """The armature objects of ``scene``, scanned again only when the scene's number of objects changes
+    (or every ``RESCAN_EVERY`` calls): reading the type of each of a crowd's 1,801 objects cost 1.4 ms a
+    frame (README, Benchmarks)."""
+    key = scene.as_pointer()
+    count = len(scene.objects)
+    found = _scanned.get(key)
+    if found is None or found[0] != count or found[2] >= RESCAN_EVERY:
+        found = _scanned[key] = [count, [o for o in scene.objects if o.type == "ARMATURE"
+                                         and getattr(o, "eye_servo", None) is not None], 0]
+    found[2] += 1
+    return found[1]
+
+
 def live_armatures(scene):
     """The armatures of ``scene`` whose Live is on."""
-    return [o for o in scene.objects if o.type == "ARMATURE" and getattr(o, "eye_servo", None) is not None
-            and o.eye_servo.live]
+    try:
+        return [o for o in scene_armatures(scene) if o.eye_servo.live]
+    except ReferenceError:                    # an armature removed since the scan: scanned again
+        _scanned.pop(scene.as_pointer(), None)
+        return [o for o in scene_armatures(scene) if o.eye_servo.live]
 
 
 def on_frame_change(scene, depsgraph):

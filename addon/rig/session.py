@@ -24,6 +24,7 @@ import numpy as np
 
 from ..servo import JointLimits, ServoError, ServoSettings, TargetMotion, effective_gain, servo_step
 from ..servo.approach import approach_step, viewing_distance
+from ..servo.batch import servo_steps
 from ..servo.binocular import parallel_task
 from ..servo.corrector import corrected_velocity, drift, needs_correction, next_reach_growth
 from ..servo.saturation import velocity_bounds
@@ -53,6 +54,51 @@ class StepOutcome(NamedTuple):
 
 
 _largest = np.maximum.reduce          # ndarray.max without its Python wrapper (every frame)
+
+
+def run_step(stepping):
+    """The ``StepOutcome`` of one ``RigSession.stepping``, each step of the law it asks for taken by
+    ``servo_step`` (its ``ServoError`` thrown back in, where the session says it as a ``RigError``)."""
+    try:
+        request = next(stepping)
+        while True:
+            try:
+                result = servo_step(*request)
+            except ServoError as exc:
+                request = stepping.throw(exc)
+            else:
+                request = stepping.send(result)
+    except StopIteration as stop:
+        return stop.value
+
+
+def run_steps(steppings):
+    """``run_step`` of many generators at once (``RigSession.stepping``, or one that delegates to it):
+    the law's steps they ask for together taken in batched numpy calls (``servo.batch.servo_steps``:
+    the same steps as ``servo_step``'s). A list, in order, of what each returned, or the exception it
+    raised (one rig's error leaves the others' steps as they are)."""
+    outcomes = [None] * len(steppings)
+    asked = []
+    for index, stepping in enumerate(steppings):
+        try:
+            asked.append((index, next(stepping)))
+        except StopIteration as stop:
+            outcomes[index] = stop.value
+        except Exception as exc:          # (said by the caller, rig by rig)
+            outcomes[index] = exc
+    while asked:
+        results = servo_steps([request for _, request in asked])
+        again = []
+        for (index, _), result in zip(asked, results):
+            stepping = steppings[index]
+            try:
+                again.append((index, stepping.throw(result) if isinstance(result, ServoError) else stepping.send(result)))
+            except StopIteration as stop:
+                outcomes[index] = stop.value
+            except Exception as exc:
+                outcomes[index] = exc
+        asked = again
+    return outcomes
 
 
 def frame_time_step(scene):
@@ -446,7 +492,17 @@ class RigSession:
 
     def step(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None, rest_q=None,
              primitives=None, measure_after=False, measuring=False):
-        """One servo step from ``state`` at the scene's current (evaluated) frame.
+        """One servo step from ``state`` at the scene's current (evaluated) frame (``stepping``, its law's
+        steps taken by ``servo_step`` as it asks for them): a ``StepOutcome``."""
+        return run_step(self.stepping(state, depsgraph, dt, use_model, with_readings, motion_q, select, rest_q,
+                                      primitives, measure_after, measuring))
+
+    def stepping(self, state, depsgraph, dt, use_model=False, with_readings=False, motion_q=None, select=None,
+                 rest_q=None, primitives=None, measure_after=False, measuring=False):
+        """One servo step from ``state`` at the scene's current (evaluated) frame, as a generator: it
+        yields each step of the law it needs (``servo_step``'s positional arguments), is sent its
+        ``StepResult`` (or thrown its ``ServoError``) and returns the ``StepOutcome``. ``run_step`` takes
+        one rig's steps of the law as they come, ``run_steps`` many rigs' at once (a crowd: ``servo/batch.py``).
 
         With ``use_model`` the chain's matrices come from ``ChainModel`` (built on first
         use from the depsgraph); otherwise the depsgraph must already show ``state``.
@@ -522,11 +578,10 @@ class RigSession:
         if self.reach_growth != 1.0:
             law = self._reach_grown(law)
         try:
-            result = servo_step(H, error, q, dt, self.limits, law, weights, velocity, walk,
-                                self.reach_weights, centring, self.eye_mask)
+            result = yield (H, error, q, dt, self.limits, law, weights, velocity, walk, self.reach_weights, centring,
+                            self.eye_mask)
             if centring is not None and result.task_scale < 1.0:    # the limits leave no room to recentre:
-                result = servo_step(H, error, q, dt, self.limits, law, weights, velocity, walk,
-                                    self.reach_weights)           # the gaze first
+                result = yield (H, error, q, dt, self.limits, law, weights, velocity, walk, self.reach_weights)   # the gaze first
         except ServoError as exc:
             raise RigError(str(exc)) from None
         result = self._within_bone_turn(result, dt)

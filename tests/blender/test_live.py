@@ -443,14 +443,14 @@ def test_one_rig_failing_before_the_evaluation_leaves_the_others_served_before_i
     monkeypatch.setattr(prediction_module.Prediction, "holds", counted)
     failures = []
     if failing == "step":
-        step = session_module.RigSession.step
+        stepping = session_module.RigSession.stepping
 
-        def failing_step(self, state, depsgraph, dt, **options):
+        def failing_stepping(self, state, depsgraph, dt, *arguments, **options):
             if depsgraph is None and self.armature == second:   # (only the step before the evaluation has none)
                 failures.append(scene.frame_current)
                 raise RuntimeError("a failure before the evaluation")
-            return step(self, state, depsgraph, dt, **options)
-        monkeypatch.setattr(session_module.RigSession, "step", failing_step)
+            return (yield from stepping(self, state, depsgraph, dt, *arguments, **options))
+        monkeypatch.setattr(session_module.RigSession, "stepping", failing_stepping)
     else:
         write = pose_module.ChainState.write
         before_evaluation = []
@@ -519,15 +519,15 @@ def test_a_rig_whose_step_before_the_evaluation_fails_is_served_after_it(empty_s
     then on (not stepped twice, not stopped), and plays on to the ball."""
     live = _registered("rig.live")
     session_module = _registered("rig.session")
-    original = session_module.RigSession.step
+    original = session_module.RigSession.stepping
     failed = []
 
-    def failing_before_evaluation(self, state, depsgraph, dt, **options):
+    def failing_before_evaluation(self, state, depsgraph, dt, *arguments, **options):
         if depsgraph is None:                                  # (only the step before the evaluation has none)
             failed.append(dt)
             raise RuntimeError("a failure before the evaluation")
-        return original(self, state, depsgraph, dt, **options)
-    monkeypatch.setattr(session_module.RigSession, "step", failing_before_evaluation)
+        return (yield from original(self, state, depsgraph, dt, *arguments, **options))
+    monkeypatch.setattr(session_module.RigSession, "stepping", failing_before_evaluation)
     scene = empty_scene
     armature, camera, ball = rig_with_ball(scene)
     _keyed_ball(ball)
@@ -574,12 +574,18 @@ def test_every_kind_on_every_rig_moves_the_same_served_before_or_after_the_evalu
         bone.rotation_quaternion, bone.rotation_euler, bone.location = start[bone.name]
     session_module = _registered("rig.session")
     results = []
-    law = session_module.servo_step
+    law, laws = session_module.servo_step, session_module.servo_steps
 
     def recorded(*arguments):
         results.append(law(*arguments))
         return results[-1]
+
+    def recorded_together(requests):                         # (the steps before the evaluation: ``run_steps``)
+        done = laws(requests)
+        results.extend(done)
+        return done
     monkeypatch.setattr(session_module, "servo_step", recorded)
+    monkeypatch.setattr(session_module, "servo_steps", recorded_together)
     before = _played_through(scene, armature, camera, None, frames, predict=True)
     assert confirmed == list(frames[2:]), armature.eye_servo.status
     for ours, theirs in zip(before[:2], after[:2]):         # poses and error norms
