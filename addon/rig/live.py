@@ -279,19 +279,21 @@ def _notes(entry, dt):
     return "; ".join(note for note in notes if note)
 
 
-#: per scene (``as_pointer``): [its object count, its armatures, frames since they were scanned]
+#: per scene (``as_pointer``): [the file's object and armature counts, its armatures, frames since they were scanned]
 _scanned = {}
-#: a scene's objects are scanned for armatures again when their number changes, and at least this often
-#: (frames): an armature added while another object was removed, between two frames, is served within it
+#: a scene's objects are scanned for armatures again when the file's numbers of objects or armatures change,
+#: and at least this often (frames): an armature linked into the scene, or added while another object was
+#: removed, between two frames, is served within it
 RESCAN_EVERY = 24
 
 
 def scene_armatures(scene):
-    """The armature objects of ``scene``, scanned again only when the scene's number of objects changes
-    (or every ``RESCAN_EVERY`` calls): reading the type of each of a crowd's 1,801 objects cost 1.4 ms a
-    frame (README, Benchmarks)."""
+    """The armature objects of ``scene``, scanned again only when the file's numbers of objects and
+    armatures change (or every ``RESCAN_EVERY`` calls): reading the type of each of a crowd's 1,801
+    objects cost 0.37 ms a frame, counting the scene's objects 0.15 ms, the file's 0.03 ms."""
+    import bpy
     key = scene.as_pointer()
-    count = len(scene.objects)
+    count = (len(bpy.data.objects), len(bpy.data.armatures))
     found = _scanned.get(key)
     if found is None or found[0] != count or found[2] >= RESCAN_EVERY:
         found = _scanned[key] = [count, [o for o in scene.objects if o.type == "ARMATURE"

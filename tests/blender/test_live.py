@@ -593,3 +593,45 @@ def test_every_kind_on_every_rig_moves_the_same_served_before_or_after_the_evalu
     assert before[1][-1] < before[1][1]                       # and it does servo
     if binding:                                               # (the limits did bind on the way)
         assert any(r.critical.any() or r.saturated.any() for r in results)
+
+
+def test_rigs_added_removed_or_linked_while_playing_are_served_or_forgotten(empty_scene):
+    """The live rigs come from a scan of the scene kept while the file's numbers of objects and armatures stay
+    the same (``scene_armatures``): a rig made live, one added, one removed and one linked in from another
+    scene (the numbers unchanged) while the timeline plays are served, or forgotten, without an error."""
+    live = _registered("rig.live")
+    scene = empty_scene
+    first, _, ball = rig_with_ball(scene)
+    second, _ = _second_rig_on(scene, ball)
+    _keyed_ball(ball, frames=(1, 80))
+    first.eye_servo.live = True
+    live.reset()
+
+    def moved(armature, frames):
+        before = pose_of(armature)
+        for frame in frames:
+            scene.frame_set(frame)
+        return float(np.abs(pose_of(armature) - before).max()) > 1e-4
+
+    assert moved(first, range(1, 4)) and not moved(second, range(4, 6))
+    second.eye_servo.live = True                                  # made live while playing
+    assert moved(second, range(6, 9))
+    third, _ = _second_rig_on(scene, ball)                        # added while playing
+    third.location = (-0.8, 0.0, 0.0)
+    third.eye_servo.live = True
+    assert moved(third, range(9, 12))
+    bpy.data.objects.remove(second)                               # removed while playing
+    assert moved(first, range(12, 15))
+    assert first.eye_servo.status == "" and third.eye_servo.status == ""
+    other = bpy.data.scenes.new("Other scene")                    # linked in: the file's numbers unchanged
+    fourth, _ = _second_rig_on(scene, ball)
+    fourth.location = (0.0, 0.8, 0.0)
+    fourth.eye_servo.live = True
+    for collection in list(fourth.users_collection):
+        collection.objects.unlink(fourth)
+    other.collection.objects.link(fourth)
+    assert not moved(fourth, range(15, 18))                       # (in the other scene: not this one's)
+    scene.collection.objects.link(fourth)
+    other.collection.objects.unlink(fourth)
+    assert moved(fourth, range(18, 19 + live.RESCAN_EVERY))
+    assert all(a.eye_servo.status == "" for a in (first, third, fourth))
