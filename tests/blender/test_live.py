@@ -635,3 +635,63 @@ def test_rigs_added_removed_or_linked_while_playing_are_served_or_forgotten(empt
     other.collection.objects.unlink(fourth)
     assert moved(fourth, range(18, 19 + live.RESCAN_EVERY))
     assert all(a.eye_servo.status == "" for a in (first, third, fourth))
+
+
+def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, monkeypatch):
+    """Six rigs on one moving ball, one of them with its eye's Limit Rotation at +-0.03 rad (REDUNDANCY
+    brakes it): served before the evaluation, their law's steps taken together (``run_steps``,
+    ``servo.batch``: the free steps stacked, the braked ones alone), every rig moves as when each step is
+    taken alone."""
+    live = _registered("rig.live")
+    batch = _registered("servo.batch")
+    scene = empty_scene
+    first, _, ball = rig_with_ball(scene)
+    rigs = [first] + [_second_rig_on(scene, ball)[0] for _ in range(5)]
+    for index, armature in enumerate(rigs[1:], start=1):
+        armature.location = (0.8 * index, 0.0, 0.0)
+    tight = rigs[3]
+    for constraint in tight.pose.bones["eye"].constraints:
+        if constraint.type == "LIMIT_ROTATION":
+            constraint.min_x = constraint.min_z = -0.03
+            constraint.max_x = constraint.max_z = 0.03
+    _keyed_ball(ball, start=(0.35, -1.5, 1.9), end=(-0.45, -1.6, 1.6), frames=(1, 30))
+    for armature in rigs:
+        armature.eye_servo.live = True
+    start = {a.name: [(tuple(b.rotation_quaternion), tuple(b.rotation_euler), tuple(b.rotation_axis_angle))
+                      for b in a.pose.bones] for a in rigs}
+    stacked, alone = [], []
+    free, law = batch._free, batch.servo_step
+
+    def counted_free(*arguments):
+        done = free(*arguments)
+        stacked.append(sum(result is not None for result in done))
+        return done
+
+    def counted_law(*request):
+        alone.append(request)
+        return law(*request)
+    monkeypatch.setattr(batch, "_free", counted_free)
+    monkeypatch.setattr(batch, "servo_step", counted_law)
+
+    def played():
+        for armature in rigs:
+            for bone, (quaternion, euler, axis_angle) in zip(armature.pose.bones, start[armature.name]):
+                bone.rotation_quaternion, bone.rotation_euler, bone.rotation_axis_angle = quaternion, euler, axis_angle
+        live.reset()
+        poses = []
+        for frame in range(1, 36):
+            scene.frame_set(frame)
+            poses.append([pose_of(a) for a in rigs])
+        assert all(a.eye_servo.status == "" for a in rigs), [a.eye_servo.status for a in rigs]
+        return np.array(poses)
+
+    together = played()
+    assert sum(stacked) > 20 * 5 and alone                        # (the steps were stacked; the braked rig's alone)
+    monkeypatch.setattr(batch, "SMALLEST_BATCH", 10 ** 9)
+    stacked.clear()
+    each = played()
+    assert sum(stacked) == 0
+    np.testing.assert_allclose(together, each, atol=1e-6)
+    assert float(np.abs(together[-1] - together[0]).max()) > 0.05  # (they do move)
+    braked = np.abs(together[:, 3] - together[0, 3]).max()
+    assert braked > 1e-3                                          # (the tight rig moves too)
