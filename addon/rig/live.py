@@ -216,10 +216,12 @@ def on_frame_change_pre(scene):
         return
     advance = max(1, scene.frame_step)
     here = scene.as_pointer()
+    present = {armature.as_pointer() for armature in live_armatures(scene)}   # (one unlinked from the scene: not served)
     serving, steppings = [], []
     for key, entry in list(_rigs.items()):
         prediction = entry.prediction
-        if prediction is None or entry.scene != here or entry.frame + advance != frame or key in baking:
+        if prediction is None or entry.scene != here or entry.frame + advance != frame or key in baking \
+                or key not in present:
             continue
         primitives = prediction.placed_at(frame)
         if primitives is None:
@@ -279,21 +281,31 @@ def _notes(entry, dt):
     return "; ".join(note for note in notes if note)
 
 
-#: per scene (``as_pointer``): [the file's object and armature counts, its armatures, frames since they were scanned]
+#: per scene (``as_pointer``): [``_scene_counts``, its armatures, frames since they were scanned]
 _scanned = {}
-#: a scene's objects are scanned for armatures again when the file's numbers of objects or armatures change,
-#: and at least this often (frames): an armature linked into the scene, or added while another object was
-#: removed, between two frames, is served within it
+#: a scene's objects are scanned for armatures again when its collections' numbers of objects or the file's
+#: number of armatures change, and at least this often (frames): an armature put in the scene while another
+#: object left it, between two frames, is served within it
 RESCAN_EVERY = 24
 
 
-def scene_armatures(scene):
-    """The armature objects of ``scene``, scanned again only when the file's numbers of objects and
-    armatures change (or every ``RESCAN_EVERY`` calls): reading the type of each of a crowd's 1,801
-    objects cost 0.37 ms a frame, counting the scene's objects 0.15 ms, the file's 0.03 ms."""
+def _scene_counts(scene):
+    """(the objects in ``scene``'s collections, counted in each, the file's armatures): what changes when an
+    object is linked into the scene or unlinked, added or removed (an object removed and another added
+    between two frames: the removed one is caught when it is read, ``live_armatures``)."""
     import bpy
+    collection = scene.collection
+    return (len(collection.objects) + sum(len(child.objects) for child in collection.children_recursive),
+            len(bpy.data.armatures))
+
+
+def scene_armatures(scene):
+    """The armature objects of ``scene``, scanned again only when ``_scene_counts`` change (or every
+    ``RESCAN_EVERY`` calls): reading the type of each of a crowd's 1,801 objects cost 0.37 ms a frame,
+    counting them in the scene's collections 0.044 ms (``len(scene.objects)``, which Blender gathers
+    from the collections, 0.15 ms)."""
     key = scene.as_pointer()
-    count = (len(bpy.data.objects), len(bpy.data.armatures))
+    count = _scene_counts(scene)
     found = _scanned.get(key)
     if found is None or found[0] != count or found[2] >= RESCAN_EVERY:
         found = _scanned[key] = [count, [o for o in scene.objects if o.type == "ARMATURE"

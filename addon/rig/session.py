@@ -79,25 +79,29 @@ def run_steps(steppings):
     raised (one rig's error leaves the others' steps as they are)."""
     outcomes = [None] * len(steppings)
     asked = []
-    for index, stepping in enumerate(steppings):
-        try:
-            asked.append((index, next(stepping)))
-        except StopIteration as stop:
-            outcomes[index] = stop.value
-        except Exception as exc:          # (said by the caller, rig by rig)
-            outcomes[index] = exc
-    while asked:
-        results = servo_steps([request for _, request in asked])
-        again = []
-        for (index, _), result in zip(asked, results):
-            stepping = steppings[index]
+    try:
+        for index, stepping in enumerate(steppings):
             try:
-                again.append((index, stepping.throw(result) if isinstance(result, ServoError) else stepping.send(result)))
+                asked.append((index, next(stepping)))
             except StopIteration as stop:
                 outcomes[index] = stop.value
-            except Exception as exc:
+            except Exception as exc:          # (said by the caller, rig by rig)
                 outcomes[index] = exc
-        asked = again
+        while asked:
+            results = servo_steps([request for _, request in asked])   # (never raises: an exception is a result)
+            again = []
+            for (index, _), result in zip(asked, results):
+                stepping = steppings[index]
+                try:
+                    again.append((index, stepping.throw(result) if isinstance(result, Exception) else stepping.send(result)))
+                except StopIteration as stop:
+                    outcomes[index] = stop.value
+                except Exception as exc:
+                    outcomes[index] = exc
+            asked = again
+    finally:
+        for index, _ in asked:               # (left unfinished only by an error of this loop's own: closed)
+            steppings[index].close()
     return outcomes
 
 

@@ -9,17 +9,20 @@ for all of them in batched numpy calls:
 
 (the exact inverse of every direction: full rank, no weak direction; ``split.py``), accepted when it
 needs nothing more: no joint past or into an activation zone (REDUNDANCY, eq. 12; GRADIENT's
-thresholds, eq. 8), every joint within its bounds and speed limit. Every other step (a weak or
-missing direction, a joint near its limit, a step that would cross one, bad input) is handed to
-``servo_step`` itself, alone, so each rig's step is the law's (tested equal to ``servo_step`` on
-every path, tests/servo/test_batch.py); only rounding differs (products summed in another order).
+thresholds, eq. 8), every joint within its bounds and speed limit, its inputs passing the law's own
+checks (finite sums, valid weights). Every other step (a weak or missing direction, a joint near its
+limit, a step that would cross one, an input the law refuses) is handed to ``servo_step`` itself,
+alone, so each rig's step is the law's (tested equal to ``servo_step`` on every path,
+tests/servo/test_batch.py); only rounding differs (products summed in another order: a direction
+within rounding of the weak cut may be taken as strong here, and as weak, exact within its reach,
+by the law). Whatever a stacked computation meets, ``servo_steps`` never raises: a group it cannot
+stack is stepped rig by rig.
 """
 
 import math
 
 import numpy as np
 
-from .errors import ServoError
 from .law import MAX_GAIN_STEP, MAX_SECONDARY_BOOST, StepResult, servo_step
 from .saturation import BOUND_MARGIN
 
@@ -41,7 +44,7 @@ _PADDING = (None,) * len(ARGUMENTS)
 def servo_steps(requests):
     """The law's step for each request (a tuple of ``servo_step``'s positional arguments, ``ARGUMENTS``;
     the trailing ones may be left out): a list, in order, of ``StepResult`` or, for a request
-    ``servo_step`` refuses, the ``ServoError`` it raised."""
+    ``servo_step`` refuses, the exception it raised (its ``ServoError``). Never raises."""
     results = [None] * len(requests)
     sizes = {}
     width = len(ARGUMENTS)
@@ -55,8 +58,11 @@ def servo_steps(requests):
         sizes.setdefault(shape, []).append(index)
     for shape, indices in sizes.items():
         if shape is not None and len(indices) >= SMALLEST_BATCH:
-            done = _stacked(shape, [(r if len(r) == width else r + _PADDING[len(r):])
-                                    for r in map(requests.__getitem__, indices)])
+            try:
+                done = _stacked(shape, [(r if len(r) == width else r + _PADDING[len(r):])
+                                        for r in map(requests.__getitem__, indices)])
+            except Exception:                             # (inputs no check foresaw, an empty task): each rig alone
+                done = [None] * len(indices)
         else:
             done = [None] * len(indices)
         for index, result in zip(indices, done):
@@ -65,9 +71,10 @@ def servo_steps(requests):
 
 
 def _alone(request):
+    """``servo_step(*request)``, or the exception it raised (its ``ServoError`` for an input it refuses)."""
     try:
         return servo_step(*request)
-    except ServoError as exc:
+    except Exception as exc:
         return exc
 
 
@@ -92,7 +99,7 @@ def _stacked(shape, requests):
     if rows is None or scales is None:
         return [None] * count
     scale, valid = scales                          # (a rig whose weights the law refuses: alone)
-    valid = valid & (dt > 0.0) & (dt < math.inf)         # (a time step the law refuses: that rig alone)
+    valid = valid & (dt > 0.0)           # (a time step the law refuses: that rig alone; an infinite one fails the bounds)
     if any(r is not None for r in reach):
         valid &= _valid_reach(reach, n)
     with np.errstate(all="ignore"):
@@ -107,10 +114,11 @@ def _stacked(shape, requests):
             return [None] * count
         rate -= (1.0 - gain * dt)[:, None] * velocity
     secondary = None
-    if l < n and any(z is not None for z in boosted):
-        secondary = _boosted(boosted, joints, n)
-        if secondary is None:
-            return [None] * count
+    if any(z is not None for z in boosted):     # (checked as the law checks it, even where there is no kernel)
+        secondary, fine = _boosted(boosted, joints, n)
+        valid = valid & fine
+        if l >= n:
+            secondary = None
     with np.errstate(all="ignore"):         # (a rig's NaN or rank loss: its step is the law's, alone)
         return _free(H * scale[:, None, :], scale, rate, gain, q, dt, law, rows, secondary, valid)
 
@@ -127,7 +135,7 @@ def _free(Hs, scale, rate, gain, q, dt, law, rows, secondary, valid):
     smallest = squares[:, 0]
     # the free step inverts every direction exactly: none weak, so full rank (m = l or n; the conditioning is
     # at least the rank tolerance: ``ServoSettings``); a direction exactly at the weak cut is left to the law
-    free = valid & np.isfinite(squares).all(axis=1) & (top >= 1e-24) & (smallest > law[1] * top)
+    free = valid & np.isfinite(squares.sum(axis=1)) & (top >= 1e-24) & (smallest > law[1] * top)   # (as ``split_task``)
     if left:
         coefficients = np.matmul(rate[:, None, :], vectors)                            # U^T r
         candidate = np.matmul(Hst, np.matmul(vectors, (coefficients[:, 0] / squares)[:, :, None]))[:, :, 0]
@@ -146,7 +154,7 @@ def _free(Hs, scale, rate, gain, q, dt, law, rows, secondary, valid):
         size = (done * done).sum(axis=1)
         boost = np.where((along > 0.0) & (size > 0.0), np.clip(along / size, 1.0, MAX_SECONDARY_BOOST), 1.0)
         candidate += np.where(has[:, None], wanted * boost[:, None], 0.0)
-    free &= np.isfinite(candidate).all(axis=1)       # (a NaN in q fails the bounds below)
+    free &= np.isfinite(candidate.sum(axis=1) + q.sum(axis=1))     # (as the law: NaN, inf, a sum that overflows)
     steps = candidate * dt[:, None]
     moved = q + steps
     low, high, inner_low, inner_high, fastest = rows
@@ -167,17 +175,31 @@ def _free(Hs, scale, rate, gain, q, dt, law, rows, secondary, valid):
 
 
 def _boosted(boosted, joints, n):
-    """(z, joints mask, which rigs have one), each stacked, of the rigs' boosted secondary tasks
-    (``servo_step``'s ``boosted_velocity`` and ``boosted_joints``), or None when one is not n numbers."""
+    """((z, joints mask, which rigs have one), each stacked, of the rigs' boosted secondary tasks
+    (``servo_step``'s ``boosted_velocity`` and ``boosted_joints``), which rigs' are valid: n numbers of a
+    finite sum, as the law checks them; the others' rows are 0, their steps the law's alone)."""
     count = len(boosted)
-    try:
-        z = np.array([np.zeros(n) if b is None else b for b in boosted], dtype=float)
-        mask = np.array([np.zeros(n) if j is None else j for j in joints], dtype=float)
-    except (TypeError, ValueError):
-        return None
-    if z.shape != (count, n) or mask.shape != (count, n):
-        return None
-    return z, mask, np.array([b is not None for b in boosted])
+    z = np.zeros((count, n))
+    mask = np.zeros((count, n))
+    has = np.zeros(count, dtype=bool)
+    valid = np.ones(count, dtype=bool)
+    for index, (velocity, chosen) in enumerate(zip(boosted, joints)):
+        if velocity is None:
+            continue
+        try:
+            velocity = np.asarray(velocity, dtype=float)
+            chosen = None if chosen is None else np.asarray(chosen, dtype=float)
+        except (TypeError, ValueError):
+            valid[index] = False
+            continue
+        if velocity.shape != (n,) or not math.isfinite(float(velocity.sum())) or \
+                (chosen is not None and chosen.shape != (n,)):
+            valid[index] = False
+            continue
+        z[index], has[index] = velocity, True
+        if chosen is not None:
+            mask[index] = chosen
+    return (z, mask, has), valid
 
 
 def _valid_reach(reach, n):
@@ -185,7 +207,11 @@ def _valid_reach(reach, n):
     valid = np.ones(len(reach), dtype=bool)
     for index, weights in enumerate(reach):
         if weights is not None:
-            weights = np.asarray(weights, dtype=float)
+            try:
+                weights = np.asarray(weights, dtype=float)
+            except (TypeError, ValueError):
+                valid[index] = False
+                continue
             valid[index] = weights.shape == (n,) and math.isfinite(float(weights.sum())) and float(weights.min()) >= 0.0
     return valid
 
@@ -250,10 +276,10 @@ _known_scales = {}
 
 def _scales(weights, n):
     """(D = sqrt(w) of each rig's weights (rigs, n), which rigs' weights are valid: the others' rows are 1,
-    and each of those rigs' steps refuses them alone), kept per the weights' values; None when they cannot
-    be stacked."""
+    and each of those rigs' steps refuses them alone), kept per n and the weights' shapes and values; None
+    when they are not numbers."""
     try:
-        key = b"".join([b"-" if w is None else np.asarray(w, dtype=float).tobytes() for w in weights])
+        key = (n, tuple(None if w is None else (np.shape(w), np.asarray(w, dtype=float).tobytes()) for w in weights))
     except (TypeError, ValueError):
         return None
     found = _known_scales.get(key)
@@ -264,7 +290,8 @@ def _scales(weights, n):
     valid = np.ones(count, dtype=bool)
     for index, w in enumerate(weights):
         w = np.ones(n) if w is None else np.asarray(w, dtype=float)
-        if w.shape != (n,) or not np.isfinite(w).all() or (w < 0.0).any() or float(w.sum()) <= 0.0:
+        total = float(w.sum()) if w.shape == (n,) else math.nan          # (as the law: a sum that overflows is refused)
+        if not (math.isfinite(total) and total > 0.0) or (w < 0.0).any():
             valid[index] = False
             w = np.ones(n)
         rows.append(w)

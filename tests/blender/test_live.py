@@ -596,9 +596,10 @@ def test_every_kind_on_every_rig_moves_the_same_served_before_or_after_the_evalu
 
 
 def test_rigs_added_removed_or_linked_while_playing_are_served_or_forgotten(empty_scene):
-    """The live rigs come from a scan of the scene kept while the file's numbers of objects and armatures stay
-    the same (``scene_armatures``): a rig made live, one added, one removed and one linked in from another
-    scene (the numbers unchanged) while the timeline plays are served, or forgotten, without an error."""
+    """The live rigs come from a scan of the scene kept while the objects in its collections and the file's
+    armatures keep their numbers (``scene_armatures``): a rig made live, one added, one removed (an empty
+    added with it: the numbers unchanged), one unlinked from the scene and one linked in from another scene
+    while the timeline plays are served, or forgotten, without an error."""
     live = _registered("rig.live")
     scene = empty_scene
     first, _, ball = rig_with_ball(scene)
@@ -620,9 +621,16 @@ def test_rigs_added_removed_or_linked_while_playing_are_served_or_forgotten(empt
     third.location = (-0.8, 0.0, 0.0)
     third.eye_servo.live = True
     assert moved(third, range(9, 12))
-    bpy.data.objects.remove(second)                               # removed while playing
+    bpy.data.objects.remove(second)                               # removed while playing, an empty added:
+    bpy.data.objects.new("Added", None)                            # (the counts as they were)
+    scene.collection.objects.link(bpy.data.objects["Added"])
     assert moved(first, range(12, 15))
     assert first.eye_servo.status == "" and third.eye_servo.status == ""
+    scene.collection.objects.unlink(third)                        # unlinked while playing: no longer served
+    before = pose_of(third)
+    scene.frame_set(15)
+    assert float(np.abs(pose_of(third) - before).max()) == 0.0
+    scene.collection.objects.link(third)
     other = bpy.data.scenes.new("Other scene")                    # linked in: the file's numbers unchanged
     fourth, _ = _second_rig_on(scene, ball)
     fourth.location = (0.0, 0.8, 0.0)
@@ -630,7 +638,7 @@ def test_rigs_added_removed_or_linked_while_playing_are_served_or_forgotten(empt
     for collection in list(fourth.users_collection):
         collection.objects.unlink(fourth)
     other.collection.objects.link(fourth)
-    assert not moved(fourth, range(15, 18))                       # (in the other scene: not this one's)
+    assert not moved(fourth, range(16, 18))                       # (in the other scene: not this one's)
     scene.collection.objects.link(fourth)
     other.collection.objects.unlink(fourth)
     assert moved(fourth, range(18, 19 + live.RESCAN_EVERY))

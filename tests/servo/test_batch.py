@@ -45,8 +45,8 @@ def _request(rng, l=3, n=9, method="REDUNDANCY", near_limit=False, weak=False, r
 
 
 def _same(ours, theirs):
-    if isinstance(theirs, ServoError):
-        assert isinstance(ours, ServoError) and str(ours) == str(theirs)
+    if isinstance(theirs, Exception):              # (the law's own exception, as a value)
+        assert type(ours) is type(theirs) and str(ours) == str(theirs)
         return
     assert not isinstance(ours, Exception), ours
     scale = 1.0 + float(np.abs(theirs.velocity).max())
@@ -60,7 +60,7 @@ def _same(ours, theirs):
 def _alone(request):
     try:
         return servo_step(*request)
-    except ServoError as exc:
+    except Exception as exc:
         return exc
 
 
@@ -161,3 +161,62 @@ def test_short_and_odd_requests_are_the_laws():
     requests.append((H, error, q, dt, limits, settings, w, velocity, rng.normal(0.0, 0.1, q.size)))
     for ours, theirs in zip(batch.servo_steps(requests), [_alone(r) for r in requests]):
         _same(ours, theirs)
+
+
+def test_what_the_law_refuses_by_its_sums_and_shapes_is_refused_here_too(monkeypatch):
+    """Inputs every entry of which is a number but that the law still refuses or fails on: q infinite on a
+    chain without position limits, q and weights whose sums overflow, an infinite time step, an H whose squared
+    singular values overflow when summed, an empty H, a
+    boosted task of NaN where the task leaves no kernel (l >= n), boosted joints of the wrong size, ragged
+    reach weights: each gives what the law gives (its exception), the good rigs' steps stay stacked, and
+    nothing is raised."""
+    rng = np.random.default_rng(5)
+    cases = []
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng, limits_kind="speeds")
+    cases.append((H, error, np.where(np.arange(q.size) == 2, np.inf, q), dt, limits, settings, w, velocity, None,
+                  reach, z, joints))
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng, limits_kind="speeds")
+    cases.append((H, error, np.full(q.size, 1e308), dt, limits, settings, w, velocity, None, reach, z, joints))
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng)
+    cases.append((H, error, q, dt, limits, settings, np.full(q.size, 1e308), velocity, None, reach, z, joints))
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng)
+    cases.append((H, error, q, np.inf, limits, settings, w, velocity, None, reach, z, joints))
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng)
+    rows = np.linalg.svd(H, full_matrices=False)[2] * 1.2e154          # each sigma^2 finite, their sum not
+    cases.append((rows, error, q, dt, limits, settings, None, velocity, None, reach, z, joints))
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng)
+    cases.append((H, error, q, dt, limits, settings, w, velocity, None, reach, z, joints[:-1]))
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng)
+    cases.append((H, error, q, dt, limits, settings, w, velocity, None, [[1.0, 2.0], [3.0]], z, joints))
+    requests = [_request(rng) for _ in range(6)] + cases
+    # the same for tasks without a kernel (9 x 7), a boosted task of NaN among them, and empty tasks
+    tall = [_request(rng, 9, 7) for _ in range(5)]
+    H, error, q, dt, limits, settings, w, velocity, _, reach, z, joints = _request(rng, 9, 7)
+    tall.append((H, error, q, dt, limits, settings, w, velocity, None, reach, np.full(q.size, np.nan), joints))
+    empty = [(np.zeros((0, 9)), np.zeros(0)) + _request(rng)[2:] for _ in range(batch.SMALLEST_BATCH)]
+    requests += tall + empty
+    expected = [_alone(r) for r in requests]
+    refused = [isinstance(r, Exception) for r in expected]
+    assert sum(refused) == len(cases) + 1 + len(empty), [type(r).__name__ for r in expected]
+    alone = _counted(monkeypatch)
+    results = batch.servo_steps(requests)
+    for ours, theirs in zip(results, expected):
+        if isinstance(theirs, Exception):
+            assert type(ours) is type(theirs) and str(ours) == str(theirs)
+        else:
+            _same(ours, theirs)
+    assert len(alone) == sum(refused)                          # (the good ones stacked)
+
+
+def test_groups_of_other_sizes_never_share_their_stacked_weights():
+    """Groups of several sizes whose weights have the same bytes (none given; all 1, count x n equal), one
+    call after another: each rig's step is the law's (a cache of the stacked weights keyed on the bytes
+    alone handed a group another's, and broadcasting failed)."""
+    rng = np.random.default_rng(9)
+    calls = [[_request(rng, 3, 6, weights=False) for _ in range(5)] + [_request(rng, 3, 7, weights=False) for _ in range(5)],
+             [_request(rng, 2, 6)[:6] + (np.ones(6),) for _ in range(4)],
+             [_request(rng, 2, 4)[:6] + (np.ones(4),) for _ in range(6)],
+             [_request(rng, 2, 6)[:6] + (np.ones((1, 6)),) for _ in range(4)]]     # (the law refuses that shape)
+    for requests in calls:
+        for ours, theirs in zip(batch.servo_steps(requests), [_alone(r) for r in requests]):
+            _same(ours, theirs)
