@@ -45,6 +45,8 @@ def servo_steps(requests):
     """The law's step for each request (a tuple of ``servo_step``'s positional arguments, ``ARGUMENTS``;
     the trailing ones may be left out): a list, in order, of ``StepResult`` or, for a request
     ``servo_step`` refuses, the exception it raised (its ``ServoError``). Never raises."""
+    if len(requests) < SMALLEST_BATCH:                    # (one live rig, a few: each alone, nothing grouped)
+        return [_alone(request) for request in requests]
     results = [None] * len(requests)
     sizes = {}
     width = len(ARGUMENTS)
