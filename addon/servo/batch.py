@@ -181,6 +181,14 @@ def _boosted(boosted, joints, n):
     (``servo_step``'s ``boosted_velocity`` and ``boosted_joints``), which rigs' are valid: n numbers of a
     finite sum, as the law checks them; the others' rows are 0, their steps the law's alone)."""
     count = len(boosted)
+    if all(b is not None for b in boosted) and all(j is not None for j in joints):   # (a crowd's recentring eyes: stacked at once, checked so)
+        try:
+            z = np.array(boosted, dtype=float)
+            mask = np.array(joints, dtype=float)
+        except (TypeError, ValueError):
+            z = mask = None
+        if z is not None and z.shape == (count, n) and mask.shape == (count, n):
+            return (z, mask, np.ones(count, dtype=bool)), np.isfinite(z.sum(axis=1))
     z = np.zeros((count, n))
     mask = np.zeros((count, n))
     has = np.zeros(count, dtype=bool)
