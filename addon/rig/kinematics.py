@@ -285,29 +285,46 @@ class ChainModel:
     def jacobian(self, state, eye=0):
         """(J, R_wc, origin, None) for ``state``: eye camera ``eye``'s twist's columns (camera frame)
         of every DoF, a revolute joint about its Euler axis or the root's translation (with two
-        eyes, zero for the other eye's joints)."""
+        eyes, zero for the other eye's joints).
+
+        A bone's Euler axes (R = R3 R2 R1; stages first, second, third) in the camera frame F, from its
+        P's columns: the third's is its own axis, the second's turned by R3, the first's by R3 R2. In
+        closed form, for a cyclic order (a, b, c): R3 e_b = cos t3 e_b - sin t3 e_a and R3 R2 e_a =
+        cos t2 (cos t3 e_a + sin t3 e_b) - sin t2 e_c (the other orders: the signs of the sines flipped).
+        (Inline, the Vectors extended as tuples: the bake's and a crowd's most called kinematics.)"""
         matrices, frames, eulers, cameras = self._forward(state)
         _, _, _, origin, to_camera, _, _ = cameras[eye]
         world = self._world
         handedness = 1.0 if to_camera.determinant() >= 0.0 else -1.0     # w is an axial vector
         to_camera_world = to_camera @ self._world_linear
+        orders = self._orders
+        cos, sin = math.cos, math.sin
         # bone by bone, in the camera frame: R (a x l) = det(R) (R a x R l) for the rotation R to the camera
         values = []
         extend = values.extend
         for bone, entries, rotates in self._bone_plan:
             frame = to_camera_world @ frames[bone].to_3x3()
             if rotates:
-                axes = self._euler_axes(frame, eulers[bone], bone)
-                if frame.determinant() * handedness < 0.0:     # a mirrored frame: a positive angle turns the other way
-                    axes = tuple(-a for a in axes)
+                a, b, c, sign = orders[bone]
+                columns = frame.col
+                along_a, along_b, along_c = columns[a], columns[b], columns[c]
+                euler = eulers[bone]
+                t2, t3 = euler[b], euler[c]
+                c2, s2, c3, s3 = cos(t2), sin(t2), cos(t3), sin(t3)
+                axes = ((along_a * (c2 * c3) + along_b * (sign * c2 * s3) - along_c * (sign * s2)).normalized(),
+                        (along_b * c3 - along_a * (sign * s3)).normalized(), along_c.normalized())
+                # w's handedness, and a mirrored frame (a positive angle turns the other way)
+                turn = handedness if frame.determinant() * handedness >= 0.0 else -handedness
+                if turn != 1.0:
+                    axes = tuple(axis * turn for axis in axes)
                 lever = to_camera @ (origin - world @ matrices[bone].translation)
             for stage, location_axis in entries:
                 if stage >= 0:
-                    axis = axes[stage] * handedness
-                    extend(axis.cross(lever))
-                    extend(axis)
+                    axis = axes[stage]
+                    extend(axis.cross(lever)[:])
+                    extend(axis[:])
                 else:   # a unit of location moves the root's head along P's (scaled) axis
-                    extend((to_camera_world @ frames[0].to_3x3()).col[location_axis])
+                    extend((to_camera_world @ frames[0].to_3x3()).col[location_axis][:])
                     extend(_NO_TURN)
         J = np.array(values).reshape(-1, 6).T
         if self._columns_order is not None:
@@ -315,21 +332,6 @@ class ChainModel:
         if self._moves is not None:
             J = J * self._moves[eye]
         return (J, *_camera_arrays(cameras[eye]), None)
-
-    def _euler_axes(self, frame, euler, bone):
-        """Unit axes of ``bone``'s Euler angles of stages first, second, third (R = R3 R2 R1) in the
-        frame whose rotation from the bone's P is ``frame``: the third's is its own axis, the
-        second's turned by R3, the first's by R3 R2. In closed form from the frame's columns F: for a
-        cyclic order (a, b, c), R3 e_b = cos t3 e_b - sin t3 e_a and R3 R2 e_a = cos t2 (cos t3 e_a +
-        sin t3 e_b) - sin t2 e_c (the other orders: the signs of the sines flipped)."""
-        a, b, c, sign = self._orders[bone]
-        columns = frame.col
-        along_a, along_b, along_c = columns[a], columns[b], columns[c]
-        t2, t3 = euler[b], euler[c]
-        c2, s2, c3, s3 = math.cos(t2), math.sin(t2), math.cos(t3), math.sin(t3)
-        first = along_a * (c2 * c3) + along_b * (sign * c2 * s3) - along_c * (sign * s2)
-        second = along_b * c3 - along_a * (sign * s3)
-        return first.normalized(), second.normalized(), along_c.normalized()
 
 
 def _camera_arrays(camera):

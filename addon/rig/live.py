@@ -67,6 +67,8 @@ def reset():
     _unpredictable.clear()
     _scanned.clear()
     baking.clear()
+    global _counted_for
+    _counted_for = None
 
 
 def settings_signature(armature):
@@ -217,6 +219,8 @@ def on_frame_change_pre(scene):
     advance = max(1, scene.frame_step)
     here = scene.as_pointer()
     present = {armature.as_pointer() for armature in live_armatures(scene)}   # (one unlinked from the scene: not served)
+    global _counted_for
+    _counted_for = (here, scene.frame_current_final)
     serving, steppings = [], []
     for key, entry in list(_rigs.items()):
         prediction = entry.prediction
@@ -299,14 +303,18 @@ def _scene_counts(scene):
             len(bpy.data.armatures))
 
 
-def scene_armatures(scene):
+def scene_armatures(scene, counted=False):
     """The armature objects of ``scene``, scanned again only when ``_scene_counts`` change (or every
     ``RESCAN_EVERY`` calls): reading the type of each of a crowd's 1,801 objects cost 0.37 ms a frame,
     counting them in the scene's collections 0.044 ms (``len(scene.objects)``, which Blender gathers
-    from the collections, 0.15 ms)."""
+    from the collections, 0.15 ms), and 0.43 ms while it plays (its evaluation between two counts
+    leaves them out of the cache). ``counted``: the counts were just taken in this frame change (the
+    frame_change_pre handler's, ``live_armatures``): the last scan is used as it is."""
     key = scene.as_pointer()
-    count = _scene_counts(scene)
     found = _scanned.get(key)
+    if counted and found is not None:
+        return found[1]
+    count = _scene_counts(scene)
     if found is None or found[0] != count or found[2] >= RESCAN_EVERY:
         found = _scanned[key] = [count, [o for o in scene.objects if o.type == "ARMATURE"
                                          and getattr(o, "eye_servo", None) is not None], 0]
@@ -314,21 +322,29 @@ def scene_armatures(scene):
     return found[1]
 
 
-def live_armatures(scene):
-    """The armatures of ``scene`` whose Live is on."""
+def live_armatures(scene, counted=False):
+    """The armatures of ``scene`` whose Live is on (``counted``: as ``scene_armatures``)."""
     try:
-        return [o for o in scene_armatures(scene) if o.eye_servo.live]
+        return [o for o in scene_armatures(scene, counted) if o.eye_servo.live]
     except ReferenceError:                    # an armature removed since the scan: scanned again
         _scanned.pop(scene.as_pointer(), None)
         return [o for o in scene_armatures(scene) if o.eye_servo.live]
 
 
+#: (scene, frame) of the frame change whose frame_change_pre handler has just counted the scene's objects
+#: (``live_armatures``): its frame_change_post handler uses that scan (Blender's evaluation between them
+#: links and unlinks nothing), and forgets it
+_counted_for = None
+
+
 def on_frame_change(scene, depsgraph):
     """Servo every live rig of ``scene``; never raises. The rigs of ``scene`` no longer live (or no longer
     in it) are forgotten, so that nothing is stepped for them before the next evaluation."""
+    global _counted_for
+    counted, _counted_for = _counted_for == (scene.as_pointer(), scene.frame_current_final), None
     served = set()
     seen = {}                      # the targets' evaluated matrices, read once for every rig (``Prediction.holds``)
-    for armature in live_armatures(scene):
+    for armature in live_armatures(scene, counted):
         key = armature.as_pointer()
         served.add(key)
         if key in baking:

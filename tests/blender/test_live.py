@@ -645,6 +645,44 @@ def test_rigs_added_removed_or_linked_while_playing_are_served_or_forgotten(empt
     assert all(a.eye_servo.status == "" for a in (first, third, fourth))
 
 
+def test_the_scene_is_counted_once_a_frame_change(empty_scene, monkeypatch):
+    """The scene's objects are counted (``scene_armatures``) once a frame change: by the frame_change_pre
+    handler when it serves rigs before the evaluation, its scan then used by the frame_change_post handler;
+    by the post handler alone when the pre handler did not count (a sub-frame, nothing predicted)."""
+    live = _registered("rig.live")
+    scene = empty_scene
+    first, _, ball = rig_with_ball(scene)
+    _keyed_ball(ball, frames=(1, 40))
+    first.eye_servo.live = True
+    live.reset()
+    counts, count = [], live._scene_counts
+
+    def counted(scene_):
+        counts.append(scene_.frame_current)
+        return count(scene_)
+    monkeypatch.setattr(live, "_scene_counts", counted)
+    for frame in range(1, 5):                                   # (the prediction is built on the way)
+        scene.frame_set(frame)
+    assert live.predicting()
+    del counts[:]
+    for frame in range(5, 10):
+        scene.frame_set(frame)
+    assert counts == list(range(5, 10))                         # once each, by the pre handler
+    assert live._counted_for is None                            # (forgotten by the post handler)
+    scene.frame_set(10, subframe=0.5)                           # the pre handler serves no sub-frame
+    assert counts[-1:] == [10] and len(counts) == 6
+    live.reset()                                                # nothing predicted: the post handler counts
+    scene.frame_set(11)
+    assert counts[-1:] == [11] and len(counts) == 7
+    second, _ = _second_rig_on(scene, ball)                     # a rig added between two frames is served
+    second.eye_servo.live = True
+    before = pose_of(second)
+    for frame in range(12, 15):
+        scene.frame_set(frame)
+    assert float(np.abs(pose_of(second) - before).max()) > 1e-4
+    assert first.eye_servo.status == "" and second.eye_servo.status == ""
+
+
 def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, monkeypatch):
     """Six rigs on one moving ball, one of them with its eye's Limit Rotation at +-0.03 rad (REDUNDANCY
     brakes it): served before the evaluation, their law's steps taken together (``run_steps``,
