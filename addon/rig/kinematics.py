@@ -22,6 +22,7 @@ import numpy as np
 from mathutils import Euler, Matrix, Vector
 
 from ..servo import BLENDER_TO_CAMERA, camera_jacobian
+from ..servo.chain_stack import ChainStack, ChainStructure
 
 UNIT = np.eye(3)
 AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
@@ -177,6 +178,7 @@ class ChainModel:
         self._moves = [chain.moves_eye(k) for k in range(len(chain.eyes))] if chain.binocular else None
         self.moves_root = any(d.kind == "LOCATION" for d in chain.dofs)
         self.armature_world = self.parent_matrix = None
+        self._structure = False
         self._prepare()
         self.update_root(armature_world, parent_matrix)
 
@@ -282,6 +284,19 @@ class ChainModel:
         keeps for that pose: not to be modified)."""
         return self._forward(state)[3][eye][6]
 
+    def structure(self):
+        """The ``ChainStructure`` the model shares with the rigs it can be stacked with
+        (``stacked_jacobians``); None for two eyes (each eye's J moves only its joints)."""
+        if self._structure is False:
+            chain = self.chain
+            if len(chain.eyes) != 1 or self._moves is not None:
+                self._structure = None
+            else:
+                dofs = tuple((dof.bone, chain.orders[dof.bone].index("XYZ"[dof.axis]), -1) if dof.kind == "ROTATION"
+                             else (dof.bone, -1, dof.axis) for dof in chain.dofs)
+                self._structure = ChainStructure(tuple(chain.parents), tuple(chain.orders), dofs, chain.eyes[0])
+        return self._structure
+
     def jacobian(self, state, eye=0):
         """(J, R_wc, origin, None) for ``state``: eye camera ``eye``'s twist's columns (camera frame)
         of every DoF, a revolute joint about its Euler axis or the root's translation (with two
@@ -332,6 +347,81 @@ class ChainModel:
         if self._moves is not None:
             J = J * self._moves[eye]
         return (J, *_camera_arrays(cameras[eye]), None)
+
+
+class JacobianRequest:
+    """What ``RigSession.stepping`` asks its driver for when its model can be stacked: ``model.jacobian(state)``'s
+    (J, R_wc, origin), which ``stacked_jacobians`` computes for many rigs at once."""
+
+    __slots__ = ("model", "state")
+
+    def __init__(self, model, state):
+        self.model, self.state = model, state
+
+    def alone(self):
+        return self.model.jacobian(self.state)[:3]
+
+
+#: below this many rigs of one structure each is computed alone (the stacked arrays would cost more)
+SMALLEST_STACK = 4
+_stacks = {}          # the models of a group (ids) -> (the models, their ChainStack, the roots stacked, their arrays)
+
+
+def stacked_jacobians(requests):
+    """``request.alone()`` for each ``JacobianRequest``: the requests whose models share a structure (at least
+    ``SMALLEST_STACK`` of them) in stacked calls (``servo.chain_stack``: double precision, where a model alone
+    is single, as Blender's own evaluation). A list, in order, of (J, R_wc, origin) or the exception a request
+    raised alone. Never raises."""
+    results = [None] * len(requests)
+    groups = {}
+    for index, request in enumerate(requests):
+        try:
+            structure = request.model.structure()
+        except Exception:
+            structure = None
+        groups.setdefault(structure, []).append(index)
+    for structure, indices in groups.items():
+        if structure is not None and len(indices) >= SMALLEST_STACK:
+            try:
+                done = _stacked([requests[i] for i in indices])
+            except Exception:                        # (inputs no check foresaw): each alone
+                done = [None] * len(indices)
+        else:
+            done = [None] * len(indices)
+        for index, views in zip(indices, done):
+            if views is None:
+                try:
+                    views = requests[index].alone()
+                except Exception as exc:
+                    views = exc
+            results[index] = views
+    return results
+
+
+def _stacked(requests):
+    models = tuple(request.model for request in requests)
+    key = tuple(map(id, models))
+    found = _stacks.get(key)
+    if found is None:
+        if len(_stacks) >= 8:
+            _stacks.clear()
+        stack = ChainStack(models[0].structure(), [m.rest_offsets for m in models], [m.camera_offsets[0] for m in models],
+                           [m.locations for m in models], [m.scales for m in models])
+        found = _stacks[key] = [models, stack, None, None]
+    _, stack, roots, stacked_roots = found
+    now = [(m.armature_world, m.parent_matrix) for m in models]
+    if roots is None or any(a is not b or c is not d for (a, c), (b, d) in zip(now, roots)):
+        found[2], found[3] = now, (np.array([w for w, _ in now]), np.array([p for _, p in now]))
+    worlds, parents = found[3]
+    states = [request.state for request in requests]
+    eulers = np.array([state.euler for state in states])
+    finite = np.isfinite(eulers.sum())
+    root = np.array([state.location for state in states]) if models[0].moves_root else None
+    J, R_wc, origin = stack.views(eulers, root, worlds, parents)
+    if not (finite and np.isfinite(J.sum())):           # (a rig's angles not finite: each alone, as the model says)
+        return [None] * len(requests)
+    R_wc.flags.writeable = origin.flags.writeable = False
+    return list(zip(J, R_wc, origin))
 
 
 def _camera_arrays(camera):

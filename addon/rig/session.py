@@ -34,7 +34,7 @@ from ..servo.recentre import recentre_velocity
 from .chain import build_chain, carriers, check_even_scale
 from .errors import RigError
 from .keys import fcurves_of
-from .kinematics import ChainModel, chain_jacobian
+from .kinematics import ChainModel, JacobianRequest, chain_jacobian, stacked_jacobians
 from .layer import track_channels
 from .numbers import check_settings
 from .paths import bone_path
@@ -58,10 +58,14 @@ _largest = np.maximum.reduce          # ndarray.max without its Python wrapper (
 
 def run_step(stepping):
     """The ``StepOutcome`` of one ``RigSession.stepping``, each step of the law it asks for taken by
-    ``servo_step`` (its ``ServoError`` thrown back in, where the session says it as a ``RigError``)."""
+    ``servo_step`` (its ``ServoError`` thrown back in, where the session says it as a ``RigError``) and each
+    ``JacobianRequest`` answered by its model."""
     try:
         request = next(stepping)
         while True:
+            if type(request) is JacobianRequest:
+                request = stepping.send(request.alone())
+                continue
             try:
                 result = servo_step(*request)
             except ServoError as exc:
@@ -75,8 +79,9 @@ def run_step(stepping):
 def run_steps(steppings):
     """``run_step`` of many generators at once (``RigSession.stepping``, or one that delegates to it):
     the law's steps they ask for together taken in batched numpy calls (``servo.batch.servo_steps``:
-    the same steps as ``servo_step``'s). A list, in order, of what each returned, or the exception it
-    raised (one rig's error leaves the others' steps as they are)."""
+    the same steps as ``servo_step``'s), their J in stacked ones (``kinematics.stacked_jacobians``). A
+    list, in order, of what each returned, or the exception it raised (one rig's error leaves the others'
+    steps as they are)."""
     outcomes = [None] * len(steppings)
     asked = []
     try:
@@ -88,7 +93,7 @@ def run_steps(steppings):
             except Exception as exc:          # (said by the caller, rig by rig)
                 outcomes[index] = exc
         while asked:
-            results = servo_steps([request for _, request in asked])   # (never raises: an exception is a result)
+            results = _answers([request for _, request in asked])      # (never raises: an exception is a result)
             again = []
             for (index, _), result in zip(asked, results):
                 stepping = steppings[index]
@@ -267,6 +272,22 @@ HUMAN_LONGEST_FRAME = 0.1
 #: Human gaze: how readily the head and trunk move against the eye during a shift (their weights times
 #: this): the eye lands first and takes most of the shift (bench/motion.py), then recentres.
 HEAD_PROPENSITY = 0.15
+
+
+def _answers(requests):
+    """What each request of ``run_steps``' round gets: its J (``JacobianRequest``) or its step of the law,
+    each kind together; an exception as a value."""
+    asking_views = [index for index, request in enumerate(requests) if type(request) is JacobianRequest]
+    if not asking_views:
+        return servo_steps(requests)
+    answers = [None] * len(requests)
+    for index, views in zip(asking_views, stacked_jacobians([requests[i] for i in asking_views])):
+        answers[index] = views
+    if len(asking_views) < len(requests):
+        laws = [index for index, request in enumerate(requests) if type(request) is not JacobianRequest]
+        for index, result in zip(laws, servo_steps([requests[i] for i in laws])):
+            answers[index] = result
+    return answers
 
 
 class RigSession:
@@ -470,6 +491,16 @@ class RigSession:
             return seen
         return None
 
+    def _viewing(self, state, depsgraph, use_model):
+        """``_views`` as a generator: with the own kinematics of one eye, it asks its driver for J
+        (``JacobianRequest``: a crowd's, stacked) and returns what it is sent."""
+        if use_model:
+            model = self.ensure_model(depsgraph)
+            if model.structure() is not None:
+                views = yield JacobianRequest(model, state)
+                return [views]
+        return self._views(state, depsgraph, use_model)
+
     def _views(self, state, depsgraph, use_model):
         """Per eye camera: (J, R_wc, origin)."""
         if use_model:
@@ -522,7 +553,7 @@ class RigSession:
         second-order drift by it (``servo/corrector.py``). ``measuring`` (with ``dt`` 0): a measure
         that leaves the out-of-view sets as they are.
         """
-        views = self._views(state, depsgraph, use_model)
+        views = yield from self._viewing(state, depsgraph, use_model)
         J, R_wc, origin = views[0]
         if primitives is None:
             reader = self.reader or TargetReader(self.settings, self.intrinsics, self.spheres)

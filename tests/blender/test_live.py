@@ -685,9 +685,9 @@ def test_the_scene_is_counted_once_a_frame_change(empty_scene, monkeypatch):
 
 def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, monkeypatch):
     """Six rigs on one moving ball, one of them with its eye's Limit Rotation at +-0.03 rad (REDUNDANCY
-    brakes it): served before the evaluation, their law's steps taken together (``run_steps``,
-    ``servo.batch``: the free steps stacked, the braked ones alone), every rig moves as when each step is
-    taken alone."""
+    brakes it): served before the evaluation, their J and their law's steps taken together (``run_steps``:
+    ``kinematics.stacked_jacobians``; ``servo.batch``, the free steps stacked, the braked ones alone), every
+    rig moves as when each J and each step is taken alone."""
     live = _registered("rig.live")
     batch = _registered("servo.batch")
     scene = empty_scene
@@ -718,6 +718,13 @@ def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, mon
         return law(*request)
     monkeypatch.setattr(batch, "_free", counted_free)
     monkeypatch.setattr(batch, "servo_step", counted_law)
+    kinematics = _registered("rig.kinematics")
+    stacks, stack = [], kinematics._stacked
+
+    def counted_stack(requests):
+        stacks.append(len(requests))
+        return stack(requests)
+    monkeypatch.setattr(kinematics, "_stacked", counted_stack)
 
     def played():
         for armature in rigs:
@@ -733,11 +740,17 @@ def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, mon
 
     together = played()
     assert sum(stacked) > 20 * 5 and alone                        # (the steps were stacked; the braked rig's alone)
-    monkeypatch.setattr(batch, "SMALLEST_BATCH", 10 ** 9)
+    assert sum(stacks) > 30 * 6                                   # (and J: every rig's, nearly every frame)
+    monkeypatch.setattr(batch, "SMALLEST_BATCH", 10 ** 9)          # each step of the law alone
     stacked.clear()
+    law_alone = played()
+    assert sum(stacked) == 0 and sum(stacks) > 30 * 6
+    np.testing.assert_allclose(together, law_alone, atol=1e-6)
+    monkeypatch.setattr(kinematics, "SMALLEST_STACK", 10 ** 9)     # and each J alone (single precision there)
+    stacks.clear()
     each = played()
-    assert sum(stacked) == 0
-    np.testing.assert_allclose(together, each, atol=1e-6)
+    assert sum(stacked) == 0 and sum(stacks) == 0
+    np.testing.assert_allclose(together, each, atol=1e-5)
     assert float(np.abs(together[-1] - together[0]).max()) > 0.05  # (they do move)
     braked = np.abs(together[:, 3] - together[0, 3]).max()
     assert braked > 1e-3                                          # (the tight rig moves too)
