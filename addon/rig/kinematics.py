@@ -205,6 +205,7 @@ class ChainModel:
         self._world_linear = self._world.to_3x3()
         self._parent = Matrix(self.parent_matrix.tolist())
         self._last = None
+        self._views_at = None            # (a state's key, its stacked views): ``stacked_jacobians``'
 
     def _prepare(self):
         """The mathutils constants of the hot path (3x3 and 4x4 products cost ~0.05 us there,
@@ -297,6 +298,15 @@ class ChainModel:
                 self._structure = ChainStructure(tuple(chain.parents), tuple(chain.orders), dofs, chain.eyes[0])
         return self._structure
 
+    def views_at(self, state):
+        """(J, R_wc, origin) as ``stacked_jacobians`` last computed them, when it was for ``state``'s pose (and
+        this root), else None: a crowd's rig checked after the evaluation (``Prediction.holds``) and stepped
+        before the next from the same pose computes it once."""
+        found = self._views_at
+        if found is not None and found[0] == _state_key(state):
+            return found[1]
+        return None
+
     def jacobian(self, state, eye=0):
         """(J, R_wc, origin, None) for ``state``: eye camera ``eye``'s twist's columns (camera frame)
         of every DoF, a revolute joint about its Euler axis or the root's translation (with two
@@ -376,6 +386,10 @@ def stacked_jacobians(requests):
     groups = {}
     for index, request in enumerate(requests):
         try:
+            known = request.model.views_at(request.state)
+            if known is not None:                    # (computed for this pose after the last evaluation)
+                results[index] = known
+                continue
             structure = request.model.structure()
         except Exception:
             structure = None
@@ -420,8 +434,15 @@ def _stacked(requests):
     J, R_wc, origin = stack.views(eulers, root, worlds, parents)
     if not (finite and np.isfinite(J.sum())):           # (a rig's angles not finite: each alone, as the model says)
         return [None] * len(requests)
-    R_wc.flags.writeable = origin.flags.writeable = False
-    return list(zip(J, R_wc, origin))
+    J.flags.writeable = R_wc.flags.writeable = origin.flags.writeable = False     # (kept: ``views_at``)
+    views = list(zip(J, R_wc, origin))
+    for model, state, seen in zip(models, states, views):
+        model._views_at = (_state_key(state), seen)
+    return views
+
+
+def _state_key(state):
+    return state.euler.tobytes() + state.location.tobytes()
 
 
 def _camera_arrays(camera):

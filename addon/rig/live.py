@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from .errors import RigError
+from .kinematics import SMALLEST_STACK, JacobianRequest, stacked_jacobians
 from .keys import replace_channel_keys, replace_keys
 from .paths import property_path
 from .prediction import Prediction
@@ -337,11 +338,24 @@ def live_armatures(scene, counted=False):
 _counted_for = None
 
 
+def _views_ahead(scene):
+    """The J of every rig of ``scene`` stepped before this evaluation, at its new pose, in stacked calls
+    (``kinematics.stacked_jacobians``, kept by each model): its check after the evaluation reads the eye
+    camera from it (``Prediction.holds``), its next step before the next evaluation its J. Never raises."""
+    frame, here = scene.frame_current, scene.as_pointer()
+    requests = [JacobianRequest(entry.session.model, entry.state) for entry in _rigs.values()
+                if entry.served is not None and entry.served[0] == frame and entry.scene == here
+                and entry.session.model is not None]
+    if len(requests) >= SMALLEST_STACK:               # (fewer: each rig's own kinematics, in its check)
+        stacked_jacobians(requests)
+
+
 def on_frame_change(scene, depsgraph):
     """Servo every live rig of ``scene``; never raises. The rigs of ``scene`` no longer live (or no longer
     in it) are forgotten, so that nothing is stepped for them before the next evaluation."""
     global _counted_for
     counted, _counted_for = _counted_for == (scene.as_pointer(), scene.frame_current_final), None
+    _views_ahead(scene)
     served = set()
     seen = {}                      # the targets' evaluated matrices, read once for every rig (``Prediction.holds``)
     for armature in live_armatures(scene, counted):

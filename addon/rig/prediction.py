@@ -109,9 +109,15 @@ class Prediction:
                 return False
         if session.root_seen(depsgraph) is not None:
             return False
-        # every eye (mathutils, no arrays): the origins, then the axes with their scale taken out, as ``camera_frame``
+        # every eye: the origins, then the axes with their scale taken out, as ``camera_frame``; against the
+        # camera of the views a crowd's stacked kinematics computed for this pose, or the model's (mathutils)
+        views = session.model.views_at(state)
         for eye, camera in enumerate(session.chain.cameras):
             shown = camera.evaluated_get(depsgraph).matrix_world
+            if eye == 0 and views is not None:
+                if not _camera_within(shown, *views[1:]):
+                    return False
+                continue
             modelled = session.model.camera_matrix(state, eye)
             if not (_within(shown.translation - modelled.translation) and _within(
                     itertools.chain.from_iterable(shown.to_3x3().normalized() - modelled.to_3x3().normalized()))):
@@ -127,6 +133,19 @@ class Prediction:
             found = self._tolerances[obj.name_full] = dict(zip(self.trajectory.frames,
                                                                (CHECK_TOLERANCE * (1.0 + distances)).tolist()))
         return found[frame]
+
+
+def _camera_within(shown, R_wc, origin):
+    """Whether the camera's world matrix ``shown`` (mathutils) has its origin and its axes, their scale taken out,
+    within ``CHECK_TOLERANCE`` of (R_wc, origin) (the core's camera frame: y and z the matrix's -y and -z)."""
+    matrix = np.array(shown)
+    linear = matrix[:3, :3]
+    axes = linear / np.sqrt(np.einsum("ij,ij->j", linear, linear)) * _TO_BLENDER
+    return float(np.abs(matrix[:3, 3] - origin).max()) <= CHECK_TOLERANCE and \
+        float(np.abs(axes - R_wc).max()) <= CHECK_TOLERANCE
+
+
+_TO_BLENDER = np.array([1.0, -1.0, -1.0])
 
 
 def _within(values):

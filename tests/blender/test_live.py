@@ -297,15 +297,16 @@ def _played_through(scene, armature, camera, ball, frames, predict):
         live.PREDICT = True
 
 
-def _count_holds(monkeypatch):
-    """The frames whose step before the evaluation was confirmed after it (``Prediction.holds``)."""
+def _count_holds(monkeypatch, armature=None):
+    """The frames whose step before the evaluation was confirmed after it (``Prediction.holds``; ``armature``:
+    that rig's alone)."""
     prediction = _registered("rig.prediction")
     confirmed = []
     original = prediction.Prediction.holds
 
     def counted(self, depsgraph, frame, session, state, seen=None):
         held = original(self, depsgraph, frame, session, state, seen)
-        if held:
+        if held and (armature is None or session.armature == armature):
             confirmed.append(frame)
         return held
     monkeypatch.setattr(prediction.Prediction, "holds", counted)
@@ -373,22 +374,34 @@ def test_a_target_keyed_anew_while_playing_is_caught_after_the_evaluation(empty_
     assert np.linalg.norm(view - 0.5) < 1e-2
 
 
+@pytest.mark.parametrize("crowd", [False, True])
 @pytest.mark.parametrize("moved", ["chain_bone", "chain_bone_scaled_rig", "armature"])
-def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empty_scene, monkeypatch, moved):
+def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empty_scene, monkeypatch, moved, crowd):
     """A chain bone keyed while playing replaces the pose written before the evaluation (the eye camera is
     not where the model put it: caught even half a degree off on a rig scaled to 1 %, as an FBX import
     is); an armature keyed to move takes the chain's root along (the root is not where the model has
-    it): either way the step is not confirmed, and the rig is served after the evaluation from then on."""
+    it): either way the step is not confirmed, and the rig is served after the evaluation from then on.
+    In a ``crowd`` (four more rigs), the eye camera is checked against the one the crowd's stacked
+    kinematics computed for the new pose (``Prediction.holds``, ``ChainModel.views_at``)."""
     from mathutils import Quaternion
     live = _registered("rig.live")
     session_module = _registered("rig.session")
+    kinematics = _registered("rig.kinematics")
     scene = empty_scene
     armature, camera, ball = rig_with_ball(scene)
     scale = 0.01 if moved == "chain_bone_scaled_rig" else 1.0
-    armature.scale = (scale,) * 3
     _keyed_ball(ball, *(tuple(scale * v for v in place) for place in ((0.35, -1.5, 1.9), (-0.25, -1.6, 1.7))))
-    armature.eye_servo.live = True
-    confirmed = _count_holds(monkeypatch)
+    others = [_second_rig_on(scene, ball)[0] for _ in range(4)] if crowd else []
+    for index, other in enumerate(others, start=1):
+        other.location = (0.8 * index * scale, 0.0, 0.0)
+    for rig in [armature] + others:
+        rig.scale = (scale,) * 3
+        rig.eye_servo.live = True
+    confirmed = _count_holds(monkeypatch, armature)
+    modelled = []
+    camera_matrix = kinematics.ChainModel.camera_matrix
+    monkeypatch.setattr(kinematics.ChainModel, "camera_matrix",
+                        lambda self, *a: modelled.append(self) or camera_matrix(self, *a))
     roots = []
     root_seen = session_module.RigSession.root_seen
 
@@ -400,6 +413,7 @@ def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empt
     for frame in range(1, 21):
         scene.frame_set(frame)
     assert confirmed == list(range(3, 21))
+    assert bool(modelled) != crowd                            # (a crowd's cameras: from its stacked kinematics)
     if moved.startswith("chain_bone"):
         bone = armature.pose.bones["neck"]
         assert bone.rotation_mode == "QUATERNION"            # (the key, not a change of mode, moves it)
@@ -417,6 +431,7 @@ def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empt
         scene.frame_set(frame)
     assert confirmed == list(range(3, 21))                    # served after the evaluation from then on
     assert armature.eye_servo.status == ""
+    assert all(other.eye_servo.status == "" and other.as_pointer() not in live._unpredictable for other in others)
 
 
 @pytest.mark.parametrize("failing", ["step", "write"])
