@@ -412,6 +412,11 @@ def stacked_jacobians(requests):
     return results
 
 
+def forget_stacks():
+    """Drop the stacks kept for crowds (file load, unregister: their models go with their sessions)."""
+    _stacks.clear()
+
+
 def _stacked(requests):
     models = tuple(request.model for request in requests)
     key = tuple(map(id, models))

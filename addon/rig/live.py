@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from .errors import RigError
-from .kinematics import SMALLEST_STACK, JacobianRequest, stacked_jacobians
+from .kinematics import SMALLEST_STACK, JacobianRequest, forget_stacks, stacked_jacobians
 from .keys import replace_channel_keys, replace_keys
 from .paths import property_path
 from .prediction import Prediction
@@ -68,6 +68,7 @@ def reset():
     _unpredictable.clear()
     _scanned.clear()
     baking.clear()
+    forget_stacks()
     global _counted_for
     _counted_for = None
 
