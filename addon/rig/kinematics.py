@@ -299,13 +299,24 @@ class ChainModel:
         return self._structure
 
     def views_at(self, state):
-        """(J, R_wc, origin) as ``stacked_jacobians`` last computed them, when it was for ``state``'s pose (and
-        this root), else None: a crowd's rig checked after the evaluation (``Prediction.holds``) and stepped
-        before the next from the same pose computes it once."""
+        """The views [(J, R_wc, origin)] ``stacked_jacobians`` last computed, when it was for ``state``'s pose
+        (and this root), else None: a crowd's rig checked after the evaluation (``Prediction.holds``) and
+        stepped before the next from the same pose computes them once."""
         found = self._views_at
         if found is not None and found[0] == _state_key(state):
             return found[1]
         return None
+
+    def camera_at(self, state):
+        """(origin, axes) of the eye camera in ``views_at(state)`` as plain floats, the axes (rows of 3) its
+        world matrix's columns with their scale taken out (the core's y and z turned back), or None."""
+        found = self._views_at
+        if found is None or found[0] != _state_key(state):
+            return None
+        if found[2] is None:
+            _, R_wc, origin = found[1][0]
+            self._views_at = found = (found[0], found[1], (origin.tolist(), (R_wc * _TO_BLENDER).tolist()))
+        return found[2]
 
     def jacobian(self, state, eye=0):
         """(J, R_wc, origin, None) for ``state``: eye camera ``eye``'s twist's columns (camera frame)
@@ -360,8 +371,9 @@ class ChainModel:
 
 
 class JacobianRequest:
-    """What ``RigSession.stepping`` asks its driver for when its model can be stacked: ``model.jacobian(state)``'s
-    (J, R_wc, origin), which ``stacked_jacobians`` computes for many rigs at once."""
+    """What ``RigSession.stepping`` asks its driver for when it runs on its own kinematics: the views of
+    ``state``, per eye camera (J, R_wc, origin), as ``model.jacobian`` gives them (``alone``), which
+    ``stacked_jacobians`` computes for many rigs at once."""
 
     __slots__ = ("model", "state")
 
@@ -369,7 +381,7 @@ class JacobianRequest:
         self.model, self.state = model, state
 
     def alone(self):
-        return self.model.jacobian(self.state)[:3]
+        return [self.model.jacobian(self.state, eye)[:3] for eye in range(len(self.model.camera_offsets))]
 
 
 #: below this many rigs of one structure each is computed alone (the stacked arrays would cost more)
@@ -380,9 +392,34 @@ _stacks = {}          # the models of a group (ids) -> (the models, their ChainS
 def stacked_jacobians(requests):
     """``request.alone()`` for each ``JacobianRequest``: the requests whose models share a structure (at least
     ``SMALLEST_STACK`` of them) in stacked calls (``servo.chain_stack``: double precision, where a model alone
-    is single, as Blender's own evaluation). A list, in order, of (J, R_wc, origin) or the exception a request
-    raised alone. Never raises."""
+    is single, as Blender's own evaluation), those of a pose already computed so (``ChainModel.views_at``)
+    as they were. A list, in order, of each request's views or the exception it raised alone. Never raises."""
     results = [None] * len(requests)
+    for group in _stackable(requests, results).values():
+        done = _stacked_or_none([requests[i] for i in group]) if len(group) >= SMALLEST_STACK else [None] * len(group)
+        for index, views in zip(group, done):
+            results[index] = views
+    for index, views in enumerate(results):
+        if views is None:
+            try:
+                results[index] = requests[index].alone()
+            except Exception as exc:
+                results[index] = exc
+    return results
+
+
+def keep_stacked_views(requests):
+    """The views of each group of at least ``SMALLEST_STACK`` requests of one structure computed in stacked calls
+    and kept on their models (``ChainModel.views_at``); nothing computed for the others (their checks and
+    steps use their own ``ChainModel``). Never raises."""
+    for group in _stackable(requests, [None] * len(requests)).values():
+        if len(group) >= SMALLEST_STACK:
+            _stacked_or_none([requests[i] for i in group])
+
+
+def _stackable(requests, results):
+    """The indices of the requests that need computing, by their model's structure (None-structured ones
+    left out); ``results`` is given the views already kept for a request's pose."""
     groups = {}
     for index, request in enumerate(requests):
         try:
@@ -393,23 +430,16 @@ def stacked_jacobians(requests):
             structure = request.model.structure()
         except Exception:
             structure = None
-        groups.setdefault(structure, []).append(index)
-    for structure, indices in groups.items():
-        if structure is not None and len(indices) >= SMALLEST_STACK:
-            try:
-                done = _stacked([requests[i] for i in indices])
-            except Exception:                        # (inputs no check foresaw): each alone
-                done = [None] * len(indices)
-        else:
-            done = [None] * len(indices)
-        for index, views in zip(indices, done):
-            if views is None:
-                try:
-                    views = requests[index].alone()
-                except Exception as exc:
-                    views = exc
-            results[index] = views
-    return results
+        if structure is not None:
+            groups.setdefault(structure, []).append(index)
+    return groups
+
+
+def _stacked_or_none(requests):
+    try:
+        return _stacked(requests)
+    except Exception:                                # (inputs no check foresaw): each alone
+        return [None] * len(requests)
 
 
 def forget_stacks():
@@ -422,7 +452,7 @@ def _stacked(requests):
     key = tuple(map(id, models))
     found = _stacks.get(key)
     if found is None:
-        if len(_stacks) >= 8:
+        if len(_stacks) >= 64:                        # (crowds of that many structures: made again)
             _stacks.clear()
         stack = ChainStack(models[0].structure(), [m.rest_offsets for m in models], [m.camera_offsets[0] for m in models],
                            [m.locations for m in models], [m.scales for m in models])
@@ -440,9 +470,9 @@ def _stacked(requests):
     if not (finite and np.isfinite(J.sum())):           # (a rig's angles not finite: each alone, as the model says)
         return [None] * len(requests)
     J.flags.writeable = R_wc.flags.writeable = origin.flags.writeable = False     # (kept: ``views_at``)
-    views = list(zip(J, R_wc, origin))
+    views = [[one] for one in zip(J, R_wc, origin)]
     for model, state, seen in zip(models, states, views):
-        model._views_at = (_state_key(state), seen)
+        model._views_at = (_state_key(state), seen, None)
     return views
 
 
@@ -462,4 +492,5 @@ def _camera_arrays(camera):
 
 
 _LETTER = {"X": 0, "Y": 1, "Z": 2}
+_TO_BLENDER = np.array([1.0, -1.0, -1.0])
 _NO_TURN = (0.0, 0.0, 0.0)

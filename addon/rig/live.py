@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from .errors import RigError
-from .kinematics import SMALLEST_STACK, JacobianRequest, forget_stacks, stacked_jacobians
+from .kinematics import JacobianRequest, forget_stacks, keep_stacked_views
 from .keys import replace_channel_keys, replace_keys
 from .paths import property_path
 from .prediction import Prediction
@@ -340,15 +340,14 @@ _counted_for = None
 
 
 def _views_ahead(scene):
-    """The J of every rig of ``scene`` stepped before this evaluation, at its new pose, in stacked calls
-    (``kinematics.stacked_jacobians``, kept by each model): its check after the evaluation reads the eye
-    camera from it (``Prediction.holds``), its next step before the next evaluation its J. Never raises."""
+    """The J of every rig of ``scene`` stepped before this evaluation that can be stacked with others, at its
+    new pose, in stacked calls kept by each model (``kinematics.keep_stacked_views``): its check after the
+    evaluation reads the eye camera from it (``Prediction.holds``), its next step before the next evaluation
+    its J. The other rigs' checks use their own kinematics. Never raises."""
     frame, here = scene.frame_current, scene.as_pointer()
-    requests = [JacobianRequest(entry.session.model, entry.state) for entry in _rigs.values()
-                if entry.served is not None and entry.served[0] == frame and entry.scene == here
-                and entry.session.model is not None]
-    if len(requests) >= SMALLEST_STACK:               # (fewer: each rig's own kinematics, in its check)
-        stacked_jacobians(requests)
+    keep_stacked_views([JacobianRequest(entry.session.model, entry.state) for entry in _rigs.values()
+                        if entry.served is not None and entry.served[0] == frame and entry.scene == here
+                        and entry.session.model is not None])
 
 
 def on_frame_change(scene, depsgraph):

@@ -25,6 +25,7 @@ evaluation from then on.
 import itertools
 
 import numpy as np
+from mathutils import Matrix, Vector
 
 from .paths import bone_path
 from .session import animated_paths
@@ -111,11 +112,11 @@ class Prediction:
             return False
         # every eye: the origins, then the axes with their scale taken out, as ``camera_frame``; against the
         # camera of the views a crowd's stacked kinematics computed for this pose, or the model's (mathutils)
-        views = session.model.views_at(state)
+        stacked = session.model.camera_at(state)
         for eye, camera in enumerate(session.chain.cameras):
             shown = camera.evaluated_get(depsgraph).matrix_world
-            if eye == 0 and views is not None:
-                if not _camera_within(shown, *views[1:]):
+            if eye == 0 and stacked is not None:
+                if not _camera_within(shown, *stacked):
                     return False
                 continue
             modelled = session.model.camera_matrix(state, eye)
@@ -135,17 +136,11 @@ class Prediction:
         return found[frame]
 
 
-def _camera_within(shown, R_wc, origin):
+def _camera_within(shown, origin, axes):
     """Whether the camera's world matrix ``shown`` (mathutils) has its origin and its axes, their scale taken out,
-    within ``CHECK_TOLERANCE`` of (R_wc, origin) (the core's camera frame: y and z the matrix's -y and -z)."""
-    matrix = np.array(shown)
-    linear = matrix[:3, :3]
-    axes = linear / np.sqrt(np.einsum("ij,ij->j", linear, linear)) * _TO_BLENDER
-    return float(np.abs(matrix[:3, 3] - origin).max()) <= CHECK_TOLERANCE and \
-        float(np.abs(axes - R_wc).max()) <= CHECK_TOLERANCE
-
-
-_TO_BLENDER = np.array([1.0, -1.0, -1.0])
+    within ``CHECK_TOLERANCE`` of ``origin`` (3 floats) and ``axes`` (3 rows of 3: ``ChainModel.camera_at``)."""
+    return _within(shown.translation - Vector(origin)) and _within(
+        itertools.chain.from_iterable(shown.to_3x3().normalized() - Matrix(axes)))
 
 
 def _within(values):

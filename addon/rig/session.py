@@ -64,7 +64,12 @@ def run_step(stepping):
         request = next(stepping)
         while True:
             if type(request) is JacobianRequest:
-                request = stepping.send(request.alone())
+                try:
+                    views = request.alone()
+                except Exception as exc:
+                    request = stepping.throw(exc)
+                else:
+                    request = stepping.send(views)
                 continue
             try:
                 result = servo_step(*request)
@@ -492,13 +497,11 @@ class RigSession:
         return None
 
     def _viewing(self, state, depsgraph, use_model):
-        """``_views`` as a generator: with the own kinematics of one eye, it asks its driver for J
-        (``JacobianRequest``: a crowd's, stacked) and returns what it is sent."""
+        """``_views`` as a generator: on the own kinematics, it asks its driver for them (``JacobianRequest``:
+        a crowd's, stacked; so every rig of a crowd asks for its law's step in the same round) and returns
+        what it is sent."""
         if use_model:
-            model = self.ensure_model(depsgraph)
-            if model.structure() is not None:
-                views = yield JacobianRequest(model, state)
-                return [views]
+            return (yield JacobianRequest(self.ensure_model(depsgraph), state))
         return self._views(state, depsgraph, use_model)
 
     def _views(self, state, depsgraph, use_model):

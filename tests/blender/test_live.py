@@ -755,7 +755,8 @@ def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, mon
 
     together = played()
     assert sum(stacked) > 20 * 5 and alone                        # (the steps were stacked; the braked rig's alone)
-    assert sum(stacks) > 30 * 6                                   # (and J: every rig's, nearly every frame)
+    assert sum(stacks) > 30 * 6                                   # (and J: every rig's, nearly every frame,
+    assert len(stacks) <= 36                                      # once: after the evaluation, kept for the step)
     monkeypatch.setattr(batch, "SMALLEST_BATCH", 10 ** 9)          # each step of the law alone
     stacked.clear()
     law_alone = played()
