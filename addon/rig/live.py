@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from .errors import RigError
+from . import kinematics
 from .kinematics import JacobianRequest, forget_stacks, keep_stacked_views
 from .keys import replace_channel_keys, replace_keys
 from .paths import property_path
@@ -344,6 +345,8 @@ def _views_ahead(scene):
     new pose, in stacked calls kept by each model (``kinematics.keep_stacked_views``): its check after the
     evaluation reads the eye camera from it (``Prediction.holds``), its next step before the next evaluation
     its J. The other rigs' checks use their own kinematics. Never raises."""
+    if len(_rigs) < kinematics.SMALLEST_STACK:        # (one live rig, a few: nothing to stack)
+        return
     frame, here = scene.frame_current, scene.as_pointer()
     keep_stacked_views([JacobianRequest(entry.session.model, entry.state) for entry in _rigs.values()
                         if entry.served is not None and entry.served[0] == frame and entry.scene == here
