@@ -8,24 +8,17 @@ import pytest
 
 from addon.servo.camera import BLENDER_TO_CAMERA
 from addon.servo.chain_stack import ChainStack, structure_of
+from synthetic import random_rotation, rotation
 
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 
 
-def _turn(axis, angle):
-    c, s = np.cos(angle), np.sin(angle)
-    i, j = (axis + 1) % 3, (axis + 2) % 3
-    R = np.eye(3)
-    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
-    return R
-
-
 def _rotation(angles, order):
-    """R = R_C R_B R_A for the order "ABC" (A applied first)."""
+    """R = R_C R_B R_A for the order "ABC" (A applied first), each turn by Rodrigues' formula."""
     R = np.eye(3)
     for letter in order:
         axis = "XYZ".index(letter)
-        R = _turn(axis, angles[axis]) @ R
+        R = rotation(np.eye(3)[axis] * angles[axis]) @ R
     return R
 
 
@@ -36,9 +29,7 @@ def _affine(rotation=np.eye(3), translation=(0.0, 0.0, 0.0)):
 
 
 def _random_rotation(rng):
-    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    return q if np.linalg.det(q) > 0 else -q
+    return random_rotation(rng)
 
 
 def _chain(rng, bones=5, translation=False):
