@@ -310,12 +310,13 @@ class ChainModel:
     def camera_at(self, state):
         """(origin, axes) of the eye camera in ``views_at(state)`` as plain floats, the axes (rows of 3) its
         world matrix's columns with their scale taken out (the core's y and z turned back), or None."""
-        found = self._views_at
-        if found is None or found[0] != _state_key(state):
+        views = self.views_at(state)
+        if views is None:
             return None
+        found = self._views_at
         if found[2] is None:
-            _, R_wc, origin = found[1][0]
-            self._views_at = found = (found[0], found[1], (origin.tolist(), (R_wc * _TO_BLENDER).tolist()))
+            _, R_wc, origin = views[0]
+            self._views_at = found = (found[0], views, (origin.tolist(), (R_wc @ BLENDER_TO_CAMERA).tolist()))
         return found[2]
 
     def jacobian(self, state, eye=0):
@@ -457,7 +458,7 @@ def _stacked(requests):
         stack = ChainStack(models[0].structure(), [m.rest_offsets for m in models], [m.camera_offsets[0] for m in models],
                            [m.locations for m in models], [m.scales for m in models])
         found = _stacks[key] = [models, stack, None, None]
-    _, stack, roots, stacked_roots = found
+    _, stack, roots, _ = found
     now = [(m.armature_world, m.parent_matrix) for m in models]
     if roots is None or any(a is not b or c is not d for (a, c), (b, d) in zip(now, roots)):
         found[2], found[3] = now, (np.array([w for w, _ in now]), np.array([p for _, p in now]))
@@ -492,5 +493,4 @@ def _camera_arrays(camera):
 
 
 _LETTER = {"X": 0, "Y": 1, "Z": 2}
-_TO_BLENDER = np.array([1.0, -1.0, -1.0])
 _NO_TURN = (0.0, 0.0, 0.0)
