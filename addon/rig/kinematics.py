@@ -485,8 +485,8 @@ def _camera_arrays(camera):
     """(R_wc, origin) as read-only numpy arrays of one ``ChainModel._camera`` entry, made once for it (a
     bake's step and its measure after it see the same pose)."""
     arrays = camera[5]
-    if arrays[0] is None:
-        rotation, origin = np.array(camera[4]).T, np.array(camera[3])
+    if arrays[0] is None:        # (double precision, as the targets: mixed with single, numpy converts at every product)
+        rotation, origin = np.array(camera[4], dtype=float).T, np.array(camera[3], dtype=float)
         rotation.flags.writeable = origin.flags.writeable = False
         arrays[0] = (rotation, origin)
     return arrays[0]

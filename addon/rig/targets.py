@@ -251,7 +251,7 @@ def _placed(template, local, world, second=None):
 
 def evaluated_world(depsgraph):
     """``world_of`` for ``TargetReader.at``: the objects' evaluated world matrices."""
-    return lambda obj: np.array(obj.evaluated_get(depsgraph).matrix_world)
+    return lambda obj: np.array(obj.evaluated_get(depsgraph).matrix_world, dtype=float)
 
 
 def read_targets(settings, intrinsics, depsgraph, spheres):
