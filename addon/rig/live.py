@@ -129,7 +129,7 @@ def _report(armature, message):
 
 def servo_live_rig(armature, scene, depsgraph, seen=None):
     """One handler call for one live rig (raises RigError on bad input): what the Status should say.
-    ``seen``: the targets' evaluated matrices read so far in this evaluation (``Prediction.holds``)."""
+    ``seen``: what the rigs served so far in this evaluation read of it (``Prediction.holds``, ``Prediction.build``)."""
     settings = armature.eye_servo
     key = armature.as_pointer()
     frame = scene.frame_current
@@ -169,7 +169,7 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
     if PREDICT and not entry.tried and _unpredictable.get(key) != signature:
         entry.tried = True                                  # (once a session, when it first plays on: not on scrubbing)
         try:
-            entry.prediction = Prediction.build(entry.session, scene, depsgraph)[0]
+            entry.prediction = Prediction.build(entry.session, scene, depsgraph, seen)[0]
         except Exception:                                   # a target it cannot place over the whole range: served after
             entry.prediction = None
     return notes
@@ -262,6 +262,19 @@ def on_frame_change_pre(scene):
                 entry.served[1].write()                   # (a write cut short: the pose as it was, if it can)
             except Exception:
                 pass
+    _views_ahead([entry for _, entry in stepped])
+
+
+def _views_ahead(entries):
+    """The J of every rig just stepped before the evaluation (``entries``) that can be stacked with others, at its
+    new pose, in stacked calls kept by each model (``kinematics.keep_stacked_views``): its check after the
+    evaluation reads the eye camera from it (``Prediction.holds``), its next step before the next evaluation
+    its J. The other rigs' checks use their own kinematics. Never raises. (Here, while they are at hand: a
+    crowd's rigs looked up again after the evaluation cost 4 us each.)"""
+    if len(entries) < kinematics.SMALLEST_STACK:        # (one rig, a few: nothing to stack)
+        return
+    keep_stacked_views([JacobianRequest(entry.session.model, entry.state) for entry in entries
+                        if entry.session.model is not None])
 
 
 def _served_before(entry, armature, scene, frame, primitives):
@@ -340,25 +353,11 @@ def live_armatures(scene, counted=False):
 _counted_for = None
 
 
-def _views_ahead(scene):
-    """The J of every rig of ``scene`` stepped before this evaluation that can be stacked with others, at its
-    new pose, in stacked calls kept by each model (``kinematics.keep_stacked_views``): its check after the
-    evaluation reads the eye camera from it (``Prediction.holds``), its next step before the next evaluation
-    its J. The other rigs' checks use their own kinematics. Never raises."""
-    if len(_rigs) < kinematics.SMALLEST_STACK:        # (one live rig, a few: nothing to stack)
-        return
-    frame, here = scene.frame_current, scene.as_pointer()
-    keep_stacked_views([JacobianRequest(entry.session.model, entry.state) for entry in _rigs.values()
-                        if entry.served is not None and entry.served[0] == frame and entry.scene == here
-                        and entry.session.model is not None])
-
-
 def on_frame_change(scene, depsgraph):
     """Servo every live rig of ``scene``; never raises. The rigs of ``scene`` no longer live (or no longer
     in it) are forgotten, so that nothing is stepped for them before the next evaluation."""
     global _counted_for
     counted, _counted_for = _counted_for == (scene.as_pointer(), scene.frame_current_final), None
-    _views_ahead(scene)
     served = set()
     seen = {}                      # the targets' evaluated matrices, read once for every rig (``Prediction.holds``)
     for armature in live_armatures(scene, counted):

@@ -71,9 +71,11 @@ class Prediction:
         self._tolerances = {}
 
     @classmethod
-    def build(cls, session, scene, depsgraph):
+    def build(cls, session, scene, depsgraph, seen=None):
         """(Prediction, None), or (None, why the rig is served after the evaluation). ``depsgraph``
-        shows the scene at its current frame (the check of the computed places)."""
+        shows the scene at its current frame (the check of the computed places). ``seen``: the dict
+        ``holds`` takes, kept by the caller for this evaluation: the rigs of a crowd that start
+        together, looking at the same targets, share one trajectory (and so one check of it)."""
         reason = prediction_blocker(session, scene)
         if reason:
             return None, reason
@@ -81,7 +83,13 @@ class Prediction:
         if not len(frames):
             return None, "the scene's frame range is empty"
         reader = session.reader
-        trajectory, reason = Trajectory.build(reader.objects, list(frames), depsgraph)
+        key = (Trajectory, tuple(obj.name_full for obj in reader.objects), frames.start, frames.stop)
+        found = None if seen is None else seen.get(key)
+        if found is None:
+            found = Trajectory.build(reader.objects, list(frames), depsgraph)
+            if seen is not None:
+                seen[key] = found
+        trajectory, reason = found
         if reason:
             return None, reason
         session.ensure_model(depsgraph)          # the chain's model and its root as seen now (the steps before evaluation)
@@ -97,16 +105,23 @@ class Prediction:
         animation the chain was given while playing would have replaced the pose written before).
 
         ``seen``: a dict the caller keeps for one evaluation, in which the targets' evaluated matrices
-        are kept (a crowd looking at one ball reads it once); the caller empties it when it has the
-        depsgraph evaluated again."""
+        are kept (a crowd looking at one ball reads it once), and whether they are where a trajectory
+        has them (the rigs that share it: checked once); the caller empties it when it has the depsgraph
+        evaluated again."""
         for obj in self.objects:
-            world = None if seen is None else seen.get(obj.name_full)
-            if world is None:
-                world = np.array(obj.evaluated_get(depsgraph).matrix_world)
+            verdict_key = (id(self.trajectory), obj.name_full)
+            verdict = None if seen is None else seen.get(verdict_key)
+            if verdict is None:
+                world = None if seen is None else seen.get(obj.name_full)
+                if world is None:
+                    world = np.array(obj.evaluated_get(depsgraph).matrix_world)
+                    if seen is not None:
+                        seen[obj.name_full] = world
+                # (relative to the distance from the origin: Blender's matrices are single precision; NaN fails)
+                verdict = float(np.abs(world - self.trajectory.world(obj, frame)).max()) <= self._tolerance(obj, frame)
                 if seen is not None:
-                    seen[obj.name_full] = world
-            # (relative to the distance from the origin: Blender's matrices are single precision; NaN fails)
-            if not float(np.abs(world - self.trajectory.world(obj, frame)).max()) <= self._tolerance(obj, frame):
+                    seen[verdict_key] = verdict
+            if not verdict:
                 return False
         if session.root_seen(depsgraph) is not None:
             return False

@@ -268,6 +268,8 @@ WIDE_KINDS = ("POINT", "SPHERE_CENTRE", "SPHERE")
 #: the kinds whose image behind the eye is a mirror of one in front (a line's, a circle's, a
 #: cylinder's): refused when the circle's centre is behind it, or both of the line's or the axis's ends
 BEHIND_REFUSED = ("LINE", "CIRCLE", "CYLINDER")
+#: the kinds whose task rows take the camera-frame points as plain floats (the others, numpy arrays)
+PLAIN_KINDS = ("POINT", "SPHERE", "SPHERE_CENTRE", "POLYGON")
 
 
 def off_sight(seen):
@@ -312,9 +314,13 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
     (a measure); None: every target by its perspective features.
     """
     errors, interactions, labels, readings, rows = [], [], (), [], []
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = camera_rotation.tolist()
+    ox, oy, oz = camera_origin.tolist()
     for p in primitives:
-        seen = (p.points - camera_origin).dot(camera_rotation)
-        values = seen.tolist()
+        # (X - o) R_wc in plain floats: a target's few points cost a third of numpy's two calls
+        values = [[(x - ox) * r00 + (y - oy) * r10 + (z - oz) * r20, (x - ox) * r01 + (y - oy) * r11 + (z - oz) * r21,
+                   (x - ox) * r02 + (y - oy) * r12 + (z - oz) * r22] for x, y, z in p.points.tolist()]
+        seen = values if p.kind in PLAIN_KINDS and not with_readings else np.array(values)
         if wide is not None and p.kind in WIDE_KINDS and update_wide:
             angle = off_sight(values[0])
             if p.index in wide:
@@ -322,14 +328,15 @@ def tasks_for_camera(primitives, camera_rotation, camera_origin, intrinsics, wit
                     wide.discard(p.index)
             elif angle > OUT_OF_SIGHT:
                 wide.add(p.index)
-        if p.kind in BEHIND_REFUSED and not (seen[0, 2] > 0.0 if p.kind == "CIRCLE" else (seen[:2, 2] > 0.0).any()):
+        if p.kind in BEHIND_REFUSED and not (values[0][2] > 0.0 if p.kind == "CIRCLE" else
+                                             values[0][2] > 0.0 or values[1][2] > 0.0):
             raise RigError(f"{p.label} is behind the eye: turn the character toward it first (only points and "
                            "spheres are turned round to from behind)")
         try:
             if wide is not None and p.index in wide:
-                task = rows_of(_out_of_view(p, seen, with_interaction))
+                task = rows_of(_out_of_view(p, np.asarray(seen), with_interaction))
             elif p.relation == "ON_LINE":
-                task = rows_of(point_to_line(seen[0], p.feature))
+                task = rows_of(point_to_line(np.asarray(seen[0]), p.feature))
             elif p.kind == "LINE":
                 task = rows_of(line_to_line(seen[0], seen[1] - seen[0], p.feature))
             elif p.kind == "CIRCLE":
