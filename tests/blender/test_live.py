@@ -374,6 +374,44 @@ def test_a_target_keyed_anew_while_playing_is_caught_after_the_evaluation(empty_
     assert np.linalg.norm(view - 0.5) < 1e-2
 
 
+def test_a_target_keyed_anew_while_a_crowd_plays_is_caught_for_every_rig(empty_scene, monkeypatch):
+    """Five rigs on one keyed ball share its trajectory and its check: a key moved during playback sends every
+    one of them back to its pose before that step, to be served after the evaluation from then on; a rig that
+    went live later has a trajectory of its own, checked on its own."""
+    live = _registered("rig.live")
+    scene = empty_scene
+    first, _, ball = rig_with_ball(scene)
+    rigs = [first] + [_second_rig_on(scene, ball)[0] for _ in range(4)]
+    for index, armature in enumerate(rigs[1:], start=1):
+        armature.location = (0.8 * index, 0.0, 0.0)
+    _keyed_ball(ball)
+    late = rigs[-1]
+    for armature in rigs[:-1]:
+        armature.eye_servo.live = True
+    confirmed = _count_holds(monkeypatch)
+    live.reset()
+    for frame in range(1, 21):
+        if frame == 6:
+            late.eye_servo.live = True
+        scene.frame_set(frame)
+    entries = {entry.session.armature.name: entry for entry in live._rigs.values()}
+    shared = {id(entries[a.name].prediction.trajectory) for a in rigs[:-1]}
+    assert len(shared) == 1 and id(entries[late.name].prediction.trajectory) not in shared
+    assert len(confirmed) == 4 * 18 + 13                            # every rig's frames played on (the late one's from 8)
+    held = [pose_of(a) for a in rigs]
+    ball.location = (0.6, -1.4, 2.0)
+    ball.keyframe_insert("location", frame=21)                    # a new key: every predicted place is wrong now
+    scene.frame_set(21)
+    assert len(confirmed) == 4 * 18 + 13                            # frame 21 confirmed for none
+    for armature, pose in zip(rigs, held):
+        np.testing.assert_allclose(pose_of(armature), pose, atol=1e-6)      # each back as before its step
+        assert armature.as_pointer() in live._unpredictable
+    for frame in range(22, 40):
+        scene.frame_set(frame)
+    assert len(confirmed) == 4 * 18 + 13                            # all served after the evaluation from then on
+    assert all(a.eye_servo.status == "" for a in rigs), [a.eye_servo.status for a in rigs]
+
+
 @pytest.mark.parametrize("crowd", [False, True])
 @pytest.mark.parametrize("moved", ["chain_bone", "chain_bone_scaled_rig", "armature"])
 def test_a_chain_or_root_keyed_while_playing_is_caught_after_the_evaluation(empty_scene, monkeypatch, moved, crowd):
@@ -740,6 +778,13 @@ def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, mon
         stacks.append(len(requests))
         return stack(requests)
     monkeypatch.setattr(kinematics, "_stacked", counted_stack)
+    prediction = _registered("rig.prediction")
+    checks, tolerance = [], prediction.Prediction._tolerance
+
+    def counted_check(self, obj, frame):
+        checks.append(frame)
+        return tolerance(self, obj, frame)
+    monkeypatch.setattr(prediction.Prediction, "_tolerance", counted_check)
 
     def played():
         for armature in rigs:
@@ -756,7 +801,10 @@ def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, mon
     together = played()
     assert sum(stacked) > 20 * 5 and alone                        # (the steps were stacked; the braked rig's alone)
     assert sum(stacks) > 30 * 6                                   # (and J: every rig's, nearly every frame,
-    assert len(stacks) <= 36                                      # once: after the evaluation, kept for the step)
+    assert len(stacks) <= 36                                      # once: after the step, kept for the check and the next)
+    # the rigs started together share one trajectory of the ball, checked once a frame against Blender's evaluation
+    assert len({id(entry.prediction.trajectory) for entry in live._rigs.values()}) == 1
+    assert len(checks) > 30 and len(checks) == len(set(checks))
     monkeypatch.setattr(batch, "SMALLEST_BATCH", 10 ** 9)          # each step of the law alone
     stacked.clear()
     law_alone = played()
