@@ -127,10 +127,13 @@ def _report(armature, message):
     _reported[armature.name] = message
 
 
-def servo_live_rig(armature, scene, depsgraph, seen=None):
+def servo_live_rig(armature, scene, depsgraph, seen=None, dt=None):
     """One handler call for one live rig (raises RigError on bad input): what the Status should say.
-    ``seen``: what the rigs served so far in this evaluation read of it (``Prediction.holds``, ``Prediction.build``)."""
+    ``seen``: what the rigs served so far in this evaluation read of it (``Prediction.holds``, ``Prediction.build``);
+    ``dt``: the scene's ``frame_time_step`` (None: read here)."""
     settings = armature.eye_servo
+    if dt is None:
+        dt = frame_time_step(scene)
     key = armature.as_pointer()
     frame = scene.frame_current
     entry = _rigs.get(key)
@@ -138,7 +141,7 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
         served, before = entry.served
         entry.served = None
         if served == frame and entry.prediction.holds(depsgraph, frame, entry.session, entry.state, seen):
-            return _notes(entry, frame_time_step(scene))       # stepped before the evaluation, as predicted
+            return _notes(entry, dt)                           # stepped before the evaluation, as predicted
         before.write()                                         # not as predicted: the pose back, served after from now on
         depsgraph.update()                                     # (the restart below measures the pose put back)
         if seen is not None:
@@ -158,12 +161,12 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
             from .behavior import Perception, reset as reset_behavior
             if frame == scene.frame_start:
                 reset_behavior(settings.behavior)      # back to the start: the behaviour starts afresh
-            entry.perception = Perception(settings, session.intrinsics, frame_time_step(scene))
+            entry.perception = Perception(settings, session.intrinsics, dt)
             if entry.perception.warning:                  # damaged stored state: reset (the Status says so)
                 reset_behavior(settings.behavior)
         settings.error_norm = float(np.linalg.norm(outcome.error))
-        return _notes(entry, frame_time_step(scene))
-    notes = _advance(entry, armature, scene, depsgraph, frame)
+        return _notes(entry, dt)
+    notes = _advance(entry, armature, scene, depsgraph, frame, dt=dt)
     if seen is not None and not entry.use_model:
         seen.clear()                                          # (it had the depsgraph evaluated with its pose)
     if PREDICT and not entry.tried and _unpredictable.get(key) != signature:
@@ -175,20 +178,22 @@ def servo_live_rig(armature, scene, depsgraph, seen=None):
     return notes
 
 
-def _advance(entry, armature, scene, depsgraph, frame, primitives=None, write=True):
+def _advance(entry, armature, scene, depsgraph, frame, primitives=None, write=True, dt=None):
     """One step of a live rig to ``frame`` (the targets ``primitives`` when predicted, else read from
     ``depsgraph``): the pose written (unless ``write`` is False: the caller writes ``entry.state``), the
-    error shown, the frame keyed when recording. What the Status says."""
-    return run_step(_advancing(entry, armature, scene, depsgraph, frame, primitives, write))
+    error shown, the frame keyed when recording. What the Status says. ``dt``: the scene's ``frame_time_step``
+    (None: read here; a handler reads it once for every rig)."""
+    return run_step(_advancing(entry, armature, scene, depsgraph, frame, primitives, write, dt))
 
 
-def _advancing(entry, armature, scene, depsgraph, frame, primitives=None, write=True):
+def _advancing(entry, armature, scene, depsgraph, frame, primitives=None, write=True, dt=None):
     """``_advance`` as a generator of its law's steps (``RigSession.stepping``): ``run_steps`` takes many
     rigs' together."""
     settings = armature.eye_servo
     session = entry.session
     use_model = entry.use_model
-    dt = frame_time_step(scene)
+    if dt is None:
+        dt = frame_time_step(scene)
     if not use_model:
         entry.state.write()
         depsgraph.update()
@@ -220,6 +225,7 @@ def on_frame_change_pre(scene):
     if scene.frame_current_final != frame:                 # a sub-frame: the prediction is of whole frames
         return
     advance = max(1, scene.frame_step)
+    dt = frame_time_step(scene)                 # (read once for every rig)
     here = scene.as_pointer()
     present = {armature.as_pointer() for armature in live_armatures(scene)}   # (one unlinked from the scene: not served)
     global _counted_for
@@ -243,7 +249,7 @@ def on_frame_change_pre(scene):
             _forget_prediction(key, entry)
             continue
         serving.append((key, entry, entry.state))
-        steppings.append(_served_before(entry, armature, scene, frame, primitives))
+        steppings.append(_served_before(entry, armature, scene, frame, primitives, dt))
     # every rig's step at once, their law's steps in batched calls (``run_steps``); then the poses written one
     # after the other: a crowd's frame is faster so than with each pose written after its step (README, Benchmarks)
     stepped = []
@@ -277,13 +283,13 @@ def _views_ahead(entries):
                         if entry.session.model is not None])
 
 
-def _served_before(entry, armature, scene, frame, primitives):
+def _served_before(entry, armature, scene, frame, primitives, dt):
     """``_advancing`` of a rig served before the evaluation: its root's frame taken as fixed while it steps
     (checked after the evaluation: ``Prediction.holds``), its pose left for the caller to write."""
     session = entry.session
     session.static_root = True
     try:
-        return (yield from _advancing(entry, armature, scene, None, frame, primitives, write=False))
+        return (yield from _advancing(entry, armature, scene, None, frame, primitives, write=False, dt=dt))
     finally:
         session.static_root = False
 
@@ -360,13 +366,14 @@ def on_frame_change(scene, depsgraph):
     counted, _counted_for = _counted_for == (scene.as_pointer(), scene.frame_current_final), None
     served = set()
     seen = {}                      # the targets' evaluated matrices, read once for every rig (``Prediction.holds``)
+    dt = frame_time_step(scene)
     for armature in live_armatures(scene, counted):
         key = armature.as_pointer()
         served.add(key)
         if key in baking:
             continue
         try:
-            _report(armature, servo_live_rig(armature, scene, depsgraph, seen))
+            _report(armature, servo_live_rig(armature, scene, depsgraph, seen, dt))
         except RigError as exc:
             _rigs.pop(key, None)
             _report(armature, str(exc))
