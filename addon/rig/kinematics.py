@@ -124,16 +124,19 @@ def affine_inverse(matrix):
     numpy's LAPACK inverse may wait milliseconds for its threads on a busy machine (measured: 4 ms a
     call for a 4 x 4 with the other core loaded); a chain model inverts a dozen when a bake starts.
     """
-    matrix = np.asarray(matrix, dtype=float)
-    a = matrix[:3, :3]
-    cofactors = np.array([np.cross(a[1], a[2]), np.cross(a[2], a[0]), np.cross(a[0], a[1])])
-    determinant = float(a[0] @ cofactors[0])
+    (a, b, c, x), (d, e, f, y), (g, h, i, z) = np.asarray(matrix, dtype=float)[:3].tolist()
+    # the cofactors: the rows' cross products (row 1 x row 2, row 2 x row 0, row 0 x row 1), in plain floats
+    # (``np.cross`` costs 15 us a call on vectors this small)
+    c00, c01, c02 = e * i - f * h, f * g - d * i, d * h - e * g
+    c10, c11, c12 = h * c - i * b, i * a - g * c, g * b - h * a
+    c20, c21, c22 = b * f - c * e, c * d - a * f, a * e - b * d
+    determinant = a * c00 + b * c01 + c * c02
     if determinant == 0.0:
         raise ZeroDivisionError("the matrix has a zero scale")
-    inverse = np.eye(4)
-    inverse[:3, :3] = cofactors.T / determinant
-    inverse[:3, 3] = -inverse[:3, :3] @ matrix[:3, 3]
-    return inverse
+    rows = [[c00 / determinant, c10 / determinant, c20 / determinant],
+            [c01 / determinant, c11 / determinant, c21 / determinant],
+            [c02 / determinant, c12 / determinant, c22 / determinant]]
+    return np.array([[*row, -(row[0] * x + row[1] * y + row[2] * z)] for row in rows] + [[0.0, 0.0, 0.0, 1.0]])
 
 
 class ChainModel:
@@ -425,7 +428,7 @@ def _stackable(requests, results):
     for index, request in enumerate(requests):
         try:
             known = request.model.views_at(request.state)
-            if known is not None:                    # (computed for this pose after the last evaluation)
+            if known is not None:                    # (computed for this pose right after its step)
                 results[index] = known
                 continue
             structure = request.model.structure()

@@ -259,16 +259,18 @@ def on_frame_change_pre(scene):
             continue
         entry.served = (frame, before)
         stepped.append((key, entry))
+    written = []
     for key, entry in stepped:
         try:
             entry.state.write()
+            written.append(entry)
         except Exception:
             _forget_prediction(key, entry)
             try:
                 entry.served[1].write()                   # (a write cut short: the pose as it was, if it can)
             except Exception:
                 pass
-    _views_ahead([entry for _, entry in stepped])
+    _views_ahead(written)
 
 
 def _views_ahead(entries):
@@ -365,14 +367,18 @@ def on_frame_change(scene, depsgraph):
     global _counted_for
     counted, _counted_for = _counted_for == (scene.as_pointer(), scene.frame_current_final), None
     served = set()
-    seen = {}                      # the targets' evaluated matrices, read once for every rig (``Prediction.holds``)
-    dt = frame_time_step(scene)
+    # the targets' evaluated matrices read once for every rig, and the trajectories the rigs that first play on
+    # in this evaluation share, with their checks (``Prediction.holds``, ``Prediction.build``)
+    seen = {}
+    dt = None
     for armature in live_armatures(scene, counted):
         key = armature.as_pointer()
         served.add(key)
         if key in baking:
             continue
         try:
+            if dt is None:
+                dt = frame_time_step(scene)             # (read once, for every rig)
             _report(armature, servo_live_rig(armature, scene, depsgraph, seen, dt))
         except RigError as exc:
             _rigs.pop(key, None)

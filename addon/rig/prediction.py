@@ -109,7 +109,7 @@ class Prediction:
         has them (the rigs that share it: checked once); the caller empties it when it has the depsgraph
         evaluated again."""
         for obj in self.objects:
-            verdict_key = (id(self.trajectory), obj.name_full)
+            verdict_key = (self.trajectory, obj.name_full)
             verdict = None if seen is None else seen.get(verdict_key)
             if verdict is None:
                 world = None if seen is None else seen.get(obj.name_full)
