@@ -122,16 +122,17 @@ def moving_parent(obj):
 
 
 def _channel(obj, curves, path, width, frames):
-    """(values (frames, width), animated) of one transform channel: its F-Curves where it has some, else its value."""
+    """(values (frames, width), animated) of one transform channel: its F-Curves where it has some, else its value
+    (then a read-only view of it, repeated)."""
     value = np.array(getattr(obj, path), dtype=float).reshape(width)
+    driving = [(index, fcurve) for index, fcurve in ((index, curves.get((path, index))) for index in range(width))
+               if fcurve is not None and not fcurve.mute and not (fcurve.group is not None and fcurve.group.mute)]
+    if not driving:
+        return np.broadcast_to(value, (len(frames), width)), False
     values = np.tile(value, (len(frames), 1))
-    animated = False
-    for index in range(width):
-        fcurve = curves.get((path, index))
-        if fcurve is not None and not fcurve.mute and not (fcurve.group is not None and fcurve.group.mute):
-            values[:, index] = list(map(fcurve.evaluate, frames))
-            animated = True
-    return values, animated
+    for index, fcurve in driving:
+        values[:, index] = list(map(fcurve.evaluate, frames))
+    return values, True
 
 
 def _rotation_matrix(mode, euler, quaternion, axis_angle):
@@ -184,7 +185,11 @@ def _add_worlds(obj, frames, depsgraph, worlds, now):
     ``obj`` is ``unsupported``-free."""
     evaluated = obj.evaluated_get(depsgraph)
     world_now = np.array(evaluated.matrix_world)
-    basis_now = basis_matrices(obj, [depsgraph.scene.frame_current])[0]
+    bases = basis_matrices(obj, frames)
+    current = depsgraph.scene.frame_current
+    row = current - frames[0] if len(frames) else -1
+    # (the current frame's basis: its row of the range's when it is one of them, computed the same way)
+    basis_now = bases[row] if 0 <= row < len(frames) and frames[row] == current else basis_matrices(obj, [current])[0]
     if np.abs(basis_now - np.array(evaluated.matrix_basis)).max() > CHECK_TOLERANCE:
         return f"the motion of '{obj.name}' could not be reproduced from its F-Curves"
     parent = moving_parent(obj)
@@ -193,7 +198,7 @@ def _add_worlds(obj, frames, depsgraph, worlds, now):
             fixed = world_now @ affine_inverse(basis_now)
         except ZeroDivisionError:
             return f"'{obj.name}' has a zero scale"
-        worlds[obj.name_full] = fixed @ basis_matrices(obj, frames)
+        worlds[obj.name_full] = fixed @ bases
         now[obj.name_full] = world_now
         return None
     if parent.name_full not in now:
@@ -204,7 +209,7 @@ def _add_worlds(obj, frames, depsgraph, worlds, now):
     computed_now = now[parent.name_full] @ parent_inverse @ basis_now
     if np.abs(computed_now - world_now).max() > CHECK_TOLERANCE:     # Blender solved the parenting otherwise
         return f"the motion of '{obj.name}' under its parent '{parent.name}' could not be reproduced"
-    worlds[obj.name_full] = worlds[parent.name_full] @ parent_inverse @ basis_matrices(obj, frames)
+    worlds[obj.name_full] = worlds[parent.name_full] @ parent_inverse @ bases
     now[obj.name_full] = computed_now
     return None
 
