@@ -124,7 +124,7 @@ def test_rigify_chain_stacked_as_alone(empty_scene, rigify, monkeypatch):
 def test_what_cannot_be_stacked_is_each_rigs_own(empty_scene, rigify, monkeypatch):
     """Fewer rigs than ``SMALLEST_STACK``, a rig of another structure, two eyes (both eyes' views) and a state
     that is not finite (its whole group alone: the law then refuses it) give exactly what each model gives
-    alone; ``keep_stacked_views`` (after the evaluation) computes only the groups it can stack."""
+    alone; ``keep_stacked_views`` (right after the steps, before the evaluation) computes only the groups it can stack."""
     models = _test_rigs(empty_scene, MIXED_MODES, [((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))] * 5)
     rng = np.random.default_rng(2)
     few = _requests(models[:kinematics.SMALLEST_STACK - 1], rng)
