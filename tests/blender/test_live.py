@@ -156,6 +156,15 @@ def _second_rig_on(scene, ball):
     return armature, camera
 
 
+def _rigs_on_one_ball(scene, count):
+    """(rigs, ball): ``count`` test rigs 0.8 m apart in a row, each with a POINT target on the one ball."""
+    first, _, ball = rig_with_ball(scene)
+    rigs = [first] + [_second_rig_on(scene, ball)[0] for _ in range(count - 1)]
+    for index, armature in enumerate(rigs[1:], start=1):
+        armature.location = (0.8 * index, 0.0, 0.0)
+    return rigs, ball
+
+
 @pytest.mark.parametrize("other_live", [False, True])
 def test_a_bake_changing_frame_skips_the_live_handler_unless_another_rig_is_live(empty_scene, monkeypatch, other_live):
     """A bake whose target needs frame changes (held by a Child Of) changes frame without the add-on's own
@@ -380,10 +389,7 @@ def test_a_target_keyed_anew_while_a_crowd_plays_is_caught_for_every_rig(empty_s
     went live later has a trajectory of its own, checked on its own."""
     live = _registered("rig.live")
     scene = empty_scene
-    first, _, ball = rig_with_ball(scene)
-    rigs = [first] + [_second_rig_on(scene, ball)[0] for _ in range(4)]
-    for index, armature in enumerate(rigs[1:], start=1):
-        armature.location = (0.8 * index, 0.0, 0.0)
+    rigs, ball = _rigs_on_one_ball(scene, 5)
     _keyed_ball(ball)
     late = rigs[-1]
     for armature in rigs[:-1]:
@@ -744,10 +750,7 @@ def test_a_crowd_served_together_moves_as_each_rig_served_alone(empty_scene, mon
     live = _registered("rig.live")
     batch = _registered("servo.batch")
     scene = empty_scene
-    first, _, ball = rig_with_ball(scene)
-    rigs = [first] + [_second_rig_on(scene, ball)[0] for _ in range(5)]
-    for index, armature in enumerate(rigs[1:], start=1):
-        armature.location = (0.8 * index, 0.0, 0.0)
+    rigs, ball = _rigs_on_one_ball(scene, 6)
     tight = rigs[3]
     for constraint in tight.pose.bones["eye"].constraints:
         if constraint.type == "LIMIT_ROTATION":
