@@ -502,13 +502,11 @@ class RigSession:
         what it is sent."""
         if use_model:
             return (yield JacobianRequest(self.ensure_model(depsgraph), state))
-        return self._views(state, depsgraph, use_model)
+        return self._views(state, depsgraph)
 
-    def _views(self, state, depsgraph, use_model):
-        """Per eye camera: (J, R_wc, origin)."""
-        if use_model:
-            model = self.ensure_model(depsgraph)
-            return [model.jacobian(state, eye)[:3] for eye in range(len(self.chain.cameras))]
+    def _views(self, state, depsgraph):
+        """Per eye camera: (J, R_wc, origin), through the depsgraph (which shows ``state``); on the own
+        kinematics they come from ``JacobianRequest.alone`` or a crowd's stacked calls."""
         self.check_frames(depsgraph)
         armature_world, matrices, _, locations, scales, _ = evaluated_chain(self.chain, depsgraph)
         return [chain_jacobian(self.chain, state, armature_world, matrices, world, locations, scales, eye)
