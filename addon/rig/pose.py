@@ -221,45 +221,54 @@ class ChainState:
         with the value its channel has now (as ``channels`` makes them).
         """
         pose = self.chain.armature.pose.bones
-        for attribute, width, count, same_slots, same_bones, others in _write_plan(self.chain, len(pose)):
-            buffer = np.empty(count * width)
+        euler = None
+        for attribute, buffer, same_values, same_angles, others in _write_plan(self.chain, len(pose)):
             pose.foreach_get(attribute, buffer)
-            rows = buffer.reshape(-1, width)
             if attribute == "location":
-                rows[same_slots[0]] = self.location
+                buffer[same_values] = self.location
             else:
-                if len(same_slots):
-                    rows[same_slots] = self.euler[same_bones]
-                for index, slot, mode, order in others:
-                    rows[slot] = channel_values(Euler(self.euler[index], order).to_matrix(), mode, tuple(rows[slot]))
+                if len(same_values):
+                    buffer[same_values] = self.euler.ravel()[same_angles]
+                if others:
+                    euler = self.euler.tolist() if euler is None else euler
+                    for index, slot, mode, order, width in others:
+                        values = slice(slot * width, (slot + 1) * width)
+                        buffer[values] = channel_values(Euler(euler[index], order).to_matrix(), mode,
+                                                        buffer[values].tolist())
             pose.foreach_set(attribute, buffer)
         self.chain.armature.update_tag(refresh={"OBJECT"})      # foreach_set does not tag the armature itself
 
 
 def _write_plan(chain, count):
-    """Per channel kind ``ChainState.write`` sets: (attribute, its width, the pose's bone count, pose slots and
-    chain indices of the bones in their own Euler order, [(chain index, pose slot, mode, order)] of the
-    others) (cached on the chain; made again, with the bones' slots, when the pose has ``count`` bones
-    no longer: bones added or removed while a live rig plays)."""
+    """Per channel kind ``ChainState.write`` sets: (attribute, a buffer for its values over the pose's ``count``
+    bones, the flat indices in it and in the state's Euler angles of the bones in their own Euler order (or
+    of the root's location), [(chain index, pose slot, mode, order, width)] of the others). Cached on the
+    chain; made again, with the bones' slots, when the pose has ``count`` bones no longer (bones added or
+    removed while a live rig plays). (Flat indices: a row indexing cost 1.7 us a write, these 0.3 us.)"""
     found = getattr(chain, "_write_plan", None)
-    if found is not None and found and found[0][2] != count:
+    if found is not None and found[0] != count:
         chain._pose_indices = found = None
     if found is None:
         slots = _pose_indices(chain)
         by_path = {}
         for index, (slot, mode, order) in enumerate(zip(slots, chain.rotation_modes, chain.orders)):
             by_path.setdefault(rotation_data_path(mode), []).append((index, slot, mode, order))
-        found = []
+        plan = []
         for attribute, entries in by_path.items():
             width = 3 if attribute == "rotation_euler" else 4
             same = [(slot, index) for index, slot, mode, order in entries if mode == order]
-            others = [entry for entry in entries if entry[2] != entry[3]]
-            found.append((attribute, width, count, np.array([slot for slot, _ in same], dtype=int),
-                          np.array([index for _, index in same], dtype=int), others))
+            plan.append((attribute, np.empty(count * width), _flat([slot for slot, _ in same]),
+                         _flat([index for _, index in same]),
+                         [(index, slot, mode, order, width) for index, slot, mode, order in entries if mode != order]))
         if any(d.kind == "LOCATION" for d in chain.dofs):
-            found.append(("location", 3, count, np.array([slots[0]], dtype=int), np.zeros(0, dtype=int), []))
-        chain._write_plan = found
-    return found
+            plan.append(("location", np.empty(count * 3), _flat([slots[0]]), _flat([]), []))
+        found = chain._write_plan = (count, plan)
+    return found[1]
+
+
+def _flat(rows):
+    """The flat indices of the three values of each of ``rows`` in an array of rows of three."""
+    return np.array([3 * row + axis for row in rows for axis in range(3)], dtype=int)
 
 
 def _pose_indices(chain):
