@@ -166,7 +166,7 @@ def servo_live_rig(armature, scene, depsgraph, seen=None, dt=None):
                 reset_behavior(settings.behavior)
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return _notes(entry, dt)
-    notes = _advance(entry, armature, scene, depsgraph, frame, dt=dt)
+    notes = _advance(entry, armature, depsgraph, frame, dt)
     if seen is not None and not entry.use_model:
         seen.clear()                                          # (it had the depsgraph evaluated with its pose)
     if PREDICT and not entry.tried and _unpredictable.get(key) != signature:
@@ -178,22 +178,20 @@ def servo_live_rig(armature, scene, depsgraph, seen=None, dt=None):
     return notes
 
 
-def _advance(entry, armature, scene, depsgraph, frame, primitives=None, write=True, dt=None):
-    """One step of a live rig to ``frame`` (the targets ``primitives`` when predicted, else read from
-    ``depsgraph``): the pose written (unless ``write`` is False: the caller writes ``entry.state``), the
-    error shown, the frame keyed when recording. What the Status says. ``dt``: the scene's ``frame_time_step``
-    (None: read here; a handler reads it once for every rig)."""
-    return run_step(_advancing(entry, armature, scene, depsgraph, frame, primitives, write, dt))
+def _advance(entry, armature, depsgraph, frame, dt):
+    """One step of a live rig to ``frame``, its targets read from ``depsgraph``: the pose written, the error
+    shown, the frame keyed when recording. What the Status says. ``dt``: the scene's ``frame_time_step`` (a
+    handler reads it once for every rig)."""
+    run_step(_advancing(entry, armature.eye_servo, depsgraph, frame, dt))
+    return _notes(entry, dt)
 
 
-def _advancing(entry, armature, scene, depsgraph, frame, primitives=None, write=True, dt=None):
+def _advancing(entry, settings, depsgraph, frame, dt, primitives=None, write=True):
     """``_advance`` as a generator of its law's steps (``RigSession.stepping``): ``run_steps`` takes many
-    rigs' together."""
-    settings = armature.eye_servo
+    rigs' together. ``settings``: the rig's ``eye_servo``; ``primitives``: its targets when predicted (else read
+    from ``depsgraph``); ``write`` False: the caller writes ``entry.state``."""
     session = entry.session
     use_model = entry.use_model
-    if dt is None:
-        dt = frame_time_step(scene)
     if not use_model:
         entry.state.write()
         depsgraph.update()
@@ -207,8 +205,7 @@ def _advancing(entry, armature, scene, depsgraph, frame, primitives=None, write=
         entry.perception.save()
     settings.error_norm = math.sqrt(float(error @ error))
     if settings.record:
-        entry.previous_channels = key_frame(armature, entry.state, frame, error, labels, entry.previous_channels)
-    return _notes(entry, dt)
+        entry.previous_channels = key_frame(session.armature, entry.state, frame, error, labels, entry.previous_channels)
 
 
 def predicting():
@@ -249,7 +246,7 @@ def on_frame_change_pre(scene):
             _forget_prediction(key, entry)
             continue
         serving.append((key, entry, entry.state))
-        steppings.append(_served_before(entry, armature, scene, frame, primitives, dt))
+        steppings.append(_served_before(entry, settings, frame, primitives, dt))
     # every rig's step at once, their law's steps in batched calls (``run_steps``); then the poses written one
     # after the other: a crowd's frame is faster so than with each pose written after its step (README, Benchmarks)
     stepped = []
@@ -285,13 +282,13 @@ def _views_ahead(entries):
                         if entry.session.model is not None])
 
 
-def _served_before(entry, armature, scene, frame, primitives, dt):
+def _served_before(entry, settings, frame, primitives, dt):
     """``_advancing`` of a rig served before the evaluation: its root's frame taken as fixed while it steps
     (checked after the evaluation: ``Prediction.holds``), its pose left for the caller to write."""
     session = entry.session
     session.static_root = True
     try:
-        return (yield from _advancing(entry, armature, scene, None, frame, primitives, write=False, dt=dt))
+        yield from _advancing(entry, settings, None, frame, dt, primitives, write=False)
     finally:
         session.static_root = False
 
