@@ -14,6 +14,7 @@ import numpy as np
 from mathutils import Euler, Matrix, Quaternion
 
 from . import quaternions
+from .errors import RigError
 from .paths import bone_path
 
 
@@ -244,7 +245,10 @@ def _write_plan(chain, count):
     bones, the flat indices in it and in the state's Euler angles of the bones in their own Euler order (or
     of the root's location), [(chain index, pose slot, mode, order, width)] of the others). Cached on the
     chain; made again, with the bones' slots, when the pose has ``count`` bones no longer (bones added or
-    removed while a live rig plays). (Flat indices: a row indexing cost 1.7 us a write, these 0.3 us.)"""
+    removed while a live rig plays). (Flat indices: a row indexing cost 1.7 us a write, these 0.3 us. The buffers in
+    single precision, as Blender keeps the channels: ``foreach_get``/``foreach_set`` then copy them whole, 0.9 and
+    1.5 us on the sample rig's 16 bones, against 2.1 and 3.2 us converting each double; the values are the same,
+    rounded to the nearest single either way.)"""
     found = getattr(chain, "_write_plan", None)
     if found is not None and found[0] != count:
         chain._pose_indices = found = None
@@ -257,11 +261,11 @@ def _write_plan(chain, count):
         for attribute, entries in by_path.items():
             width = 3 if attribute == "rotation_euler" else 4
             same = [(slot, index) for index, slot, mode, order in entries if mode == order]
-            plan.append((attribute, np.empty(count * width), _flat([slot for slot, _ in same]),
+            plan.append((attribute, np.empty(count * width, dtype=np.float32), _flat([slot for slot, _ in same]),
                          _flat([index for _, index in same]),
                          [(index, slot, mode, order, width) for index, slot, mode, order in entries if mode != order]))
         if any(d.kind == "LOCATION" for d in chain.dofs):
-            plan.append(("location", np.empty(count * 3), _flat([slots[0]]), _flat([]), []))
+            plan.append(("location", np.empty(count * 3, dtype=np.float32), _flat([slots[0]]), _flat([]), []))
         found = chain._write_plan = (count, plan)
     return found[1]
 
@@ -272,11 +276,16 @@ def _flat(rows):
 
 
 def _pose_indices(chain):
-    """Indices of the chain bones in ``armature.pose.bones`` (cached on the chain)."""
+    """Indices of the chain bones in ``armature.pose.bones`` (cached on the chain); a RigError when one of them
+    is no longer there (removed while a live rig plays)."""
     found = getattr(chain, "_pose_indices", None)
     if found is None:
         bones = chain.armature.pose.bones
         found = [bones.find(name) for name in chain.bones]
+        for name, index in zip(chain.bones, found):
+            if index < 0:
+                raise RigError(f"the armature '{chain.armature.name}' has no bone named '{name}' any more (a bone "
+                               "of the servoed chain): set up the eye again")
         chain._pose_indices = found
     return found
 

@@ -601,6 +601,40 @@ def test_a_rig_whose_step_before_the_evaluation_fails_is_served_after_it(empty_s
     assert np.linalg.norm(view - 0.5) < 1e-2
 
 
+def test_a_chain_bone_removed_while_playing_leaves_the_rig_serving_on_the_chain_left(empty_scene):
+    """The neck removed in Edit Mode while the rig is served before the evaluation: its pose write says in
+    plain words which bone is gone (``pose._pose_indices``, not an index error), nothing else of the pose is
+    written, and the rig starts again on the chain that is left (the head now on the spine) and reaches the
+    ball, its Status clear."""
+    live = _registered("rig.live")
+    pose_module = _registered("rig.pose")
+    scene = empty_scene
+    armature, camera, ball = rig_with_ball(scene)
+    _keyed_ball(ball)
+    armature.eye_servo.live = True
+    live.reset()
+    for frame in range(1, 11):
+        scene.frame_set(frame)
+    entry = live._rigs[armature.as_pointer()]
+    assert entry.prediction is not None and "neck" in entry.session.chain.bones
+    bpy.context.view_layer.objects.active = armature
+    bpy.ops.object.mode_set(mode="EDIT")
+    armature.data.edit_bones.remove(armature.data.edit_bones["neck"])
+    bpy.ops.object.mode_set(mode="OBJECT")
+    hips = tuple(armature.pose.bones["hips"].rotation_quaternion) + tuple(armature.pose.bones["hips"].rotation_euler)
+    with pytest.raises(pose_module.RigError, match="no bone named 'neck' any more"):
+        entry.state.write()                                   # (the old chain's pose: refused, nothing written)
+    assert tuple(armature.pose.bones["hips"].rotation_quaternion) + tuple(armature.pose.bones["hips"].rotation_euler) == hips
+    for frame in range(11, 61):
+        scene.frame_set(frame)
+    assert armature.eye_servo.status == ""
+    chain = live._rigs[armature.as_pointer()].session.chain
+    assert "neck" not in chain.bones and chain.bones[-1] == "eye"
+    assert tuple(armature.pose.bones["hips"].rotation_quaternion) + tuple(armature.pose.bones["hips"].rotation_euler) == hips
+    view = view_fraction(scene, camera, ball)
+    assert np.linalg.norm(view - 0.5) < 1e-2
+
+
 @pytest.mark.parametrize("kinds", ["sphere_and_point", "four_points", "centre_polygon_point", "line_and_point", "circle",
                                    "cylinder", "line_between", "four_points_binding"])
 @pytest.mark.parametrize("rig", ["humanoid", "rigify", "bvh"])
