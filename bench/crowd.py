@@ -1,23 +1,29 @@
 """Benchmark of a crowd served live (not a test): 100 small rigs looking at one ball, per played frame.
 
-    crowd rigs=100 frames=120 ours_ms_per_frame=... native_ms_per_frame=... ratio=...
+    crowd rigs=100 frames=119 ours_ms_per_frame=... native_ms_per_frame=... ratio=...
 
 * ours: ``RIGS`` copies of the sample humanoid (``sample_scenes/humanoid.py``, chain abdomen -> eye,
   9 DoF over 6 bones), in a grid 1.5 m apart, each with its own eye camera (``eye_servo.setup``), a
   POINT target on the one ball (keyed as the sample's) and ``live`` on (record off); the mean time of
-  ``scene.frame_set(f)`` for f = 1..FRAMES in sequence, so that every frame change runs the add-on's
-  frame_change_post handler over every live rig: Blender's own evaluation included.
+  ``scene.frame_set(f)`` for f = 2..120 in sequence after frame 1, so that every frame change runs the
+  add-on's handlers over every live rig: Blender's own evaluation included.
 * native: the same crowd where each rig's chain has Damped Track constraints toward the ball instead
   (``bench/bake.py``'s ``NATIVE_TRACK``), no servo.
-* ``# floor``: the same crowd where a frame_change_post handler only writes each rig's pose (one
-  ``foreach_set`` and the transform tag a rig, as the servo's write, no servo): what the pose writes
-  and their evaluation alone cost.
+* ``# ours:`` also the live servo's own time a frame in its two handlers (``rig/live.py``'s
+  ``on_frame_change_pre``, where the rigs whose targets are predicted are stepped and written, and
+  ``on_frame_change``, where they are checked), Blender's evaluation and the frame change being the rest
+  (with Blender's calls into Python and ``addon/handlers.py``'s guards, a few microseconds a frame).
+* ``# floor``: the same crowd where a handler only writes each rig's pose (one ``foreach_set`` and
+  the transform tag a rig, as the servo's write, no servo), in ``frame_change_post`` and in
+  ``frame_change_pre`` (where the servo writes them): what the pose writes and their evaluation alone cost.
 
-Fresh scene per side, best of ``RUNS``, the sides taking turns. Goal (the issue): ratio <= 8.
+Fresh scene per side, best of ``RUNS`` (five, as the issue measured), the sides taking turns; the
+floors best of ``FLOOR_RUNS``. Goal (the issue): ratio <= 8.
 
     .venv/bin/python bench/crowd.py [--rigs=N]
 """
 
+import contextlib
 import os
 import sys
 import time
@@ -31,7 +37,8 @@ import bpy  # noqa: E402
 
 RIGS = 100
 FRAMES = (1, 120)
-RUNS = 2
+RUNS = 5
+FLOOR_RUNS = 2
 SPACING = 1.5
 
 
@@ -101,20 +108,49 @@ def play(scene):
 
 
 def time_side(servo, rigs):
+    """(seconds a frame, the rigs' Status messages, their image errors, the handlers' own seconds a frame
+    as (frame_change_pre, frame_change_post)) of one play on a fresh crowd."""
     with bench.captured_stdout():
         scene, armatures = build_crowd("servo" if servo else "native", rigs)
-        per_frame = play(scene)
+        with _handler_clock() as handlers:
+            per_frame = play(scene)
+    frames = FRAMES[1] - FRAMES[0]
     status = [a.eye_servo.status for a in armatures if servo and a.eye_servo.status]
     errors = [a.eye_servo.error_norm for a in armatures] if servo else []
-    return per_frame, status, errors
+    return per_frame, status, errors, tuple(handlers[name] / frames for name in ("pre", "post"))
 
 
-def time_floor(rigs):
-    """A handler that only writes every rig's pose (as the servo's handler writes it), no servo."""
+@contextlib.contextmanager
+def _handler_clock():
+    """The live servo's two frame-change handlers (``rig/live.py``, as ``addon/handlers.py`` calls them) timed
+    while it lasts: their seconds summed into the dict it gives."""
+    import importlib
+    live = importlib.import_module("eye_servo.addon.rig.live")
+    spent = {"pre": 0.0, "post": 0.0}
+    originals = live.on_frame_change_pre, live.on_frame_change
+
+    def clocked(name, handler):
+        def timed(*args):
+            started = time.perf_counter()
+            try:
+                return handler(*args)
+            finally:
+                spent[name] += time.perf_counter() - started
+        return timed
+    live.on_frame_change_pre, live.on_frame_change = clocked("pre", originals[0]), clocked("post", originals[1])
+    try:
+        yield spent
+    finally:
+        live.on_frame_change_pre, live.on_frame_change = originals
+
+
+def time_floor(rigs, when="post"):
+    """A handler that only writes every rig's pose (as the servo's handler writes it), no servo, in
+    ``frame_change_post`` or (``when`` "pre") ``frame_change_pre``."""
     import numpy as np
     with bench.captured_stdout():
         scene, armatures = build_crowd("bare", rigs)
-        values = {a.name: np.zeros(4 * len(a.pose.bones)) for a in armatures}
+        values = {a.name: np.zeros(4 * len(a.pose.bones), dtype=np.float32) for a in armatures}   # (single: as the servo's)
 
         def write(scene_, depsgraph=None):
             for armature in armatures:
@@ -123,11 +159,12 @@ def time_floor(rigs):
                 quaternions[1::4] = 1e-3 * (scene_.frame_current % 7)
                 armature.pose.bones.foreach_set("rotation_quaternion", quaternions)
                 armature.update_tag(refresh={"OBJECT"})         # as ``ChainState.write``: the pose re-evaluates
-        bpy.app.handlers.frame_change_post.append(write)
+        handlers = bpy.app.handlers.frame_change_pre if when == "pre" else bpy.app.handlers.frame_change_post
+        handlers.append(write)
         try:
             per_frame = play(scene)
         finally:
-            bpy.app.handlers.frame_change_post.remove(write)
+            handlers.remove(write)
     return per_frame
 
 
@@ -136,26 +173,34 @@ def main():
     for argument in sys.argv[1:]:
         if argument.startswith("--rigs="):
             rigs = int(argument.split("=", 1)[1])
-    ours = native = floor = float("inf")
-    status, errors = [], []
+    ours = native = float("inf")
+    status, errors, handlers = [], [], (0.0, 0.0)
     for _ in range(RUNS):
-        seconds, status, errors = time_side(True, rigs)
-        ours = min(ours, seconds)
+        seconds, found, reached, spent = time_side(True, rigs)
+        if seconds < ours:
+            ours, status, errors, handlers = seconds, found, reached, spent
         native = min(native, time_side(False, rigs)[0])
-    floor = min(time_floor(rigs) for _ in range(RUNS))
+    floors = {"post": float("inf"), "pre": float("inf")}
+    for _ in range(FLOOR_RUNS):                          # (the two floors taking turns too)
+        for when in floors:
+            floors[when] = min(floors[when], time_floor(rigs, when))
     frames = FRAMES[1] - FRAMES[0]
     print(f"crowd rigs={rigs} frames={frames} ours_ms_per_frame={1000 * ours:.2f} "
           f"native_ms_per_frame={1000 * native:.2f} ratio={ours / native:.2f}")
     print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; best of {RUNS} fresh crowds a side")
     print(f"# ours: {1000 * ours / rigs:.3f} ms a rig a frame; rigs reporting an error: {len(status)}"
           + (f" ({status[0]})" if status else ""))
+    print(f"# ours: the handlers' own time {1000 * sum(handlers):.2f} ms a frame (frame_change_pre "
+          f"{1000 * handlers[0]:.2f}, frame_change_post {1000 * handlers[1]:.2f}); Blender's evaluation and the "
+          f"frame change the rest, {1000 * (ours - sum(handlers)):.2f} ms")
     if errors:
         print(f"# ours: image error at the last frame: median {sorted(errors)[len(errors) // 2]:.2e}, "
               f"largest {max(errors):.2e}")
     print(f"# native: Damped Track on each rig ({bench.SAMPLE.track_text()})")
-    print(f"# floor: a handler writing every rig's pose only: {1000 * floor:.2f} ms a frame "
-          f"({floor / native:.2f} x native)")
+    for when, name in (("post", "frame_change_post"), ("pre", "frame_change_pre")):
+        print(f"# floor: a handler writing every rig's pose only, in {name}: {1000 * floors[when]:.2f} ms a frame "
+              f"({floors[when] / native:.2f} x native)")
     print("# goal: ratio <= 8")
 
 

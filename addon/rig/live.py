@@ -188,8 +188,9 @@ def _advance(entry, armature, depsgraph, frame, dt):
 
 def _advancing(entry, settings, depsgraph, frame, dt, primitives=None, write=True):
     """``_advance`` as a generator of its law's steps (``RigSession.stepping``): ``run_steps`` takes many
-    rigs' together. ``settings``: the rig's ``eye_servo``; ``primitives``: its targets when predicted (else read
-    from ``depsgraph``); ``write`` False: the caller writes ``entry.state``."""
+    rigs' together; it returns nothing (the Status notes are made where they are shown). ``settings``: the rig's
+    ``eye_servo``; ``primitives``: its targets when predicted (else read from ``depsgraph``); ``write`` False:
+    the caller writes ``entry.state``."""
     session = entry.session
     use_model = entry.use_model
     if not use_model:
