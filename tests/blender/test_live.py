@@ -288,6 +288,15 @@ def _keyed_ball(ball, start=(0.35, -1.5, 1.9), end=(-0.25, -1.6, 1.7), frames=(1
     ball.users_scene[0].frame_set(frames[0])
 
 
+def _live_on_keyed_ball(scene):
+    """(armature, camera, ball): the test rig live on a keyed ball, the live handler's memory empty."""
+    armature, camera, ball = rig_with_ball(scene)
+    _keyed_ball(ball)
+    armature.eye_servo.live = True
+    _registered("rig.live").reset()
+    return armature, camera, ball
+
+
 def _played_through(scene, armature, camera, ball, frames, predict):
     """(poses, error norms, Blender's view of the ball) at each frame of ``frames`` played from the first,
     the rig served before the evaluation when it can (``predict``) or always after it."""
@@ -588,10 +597,7 @@ def test_a_rig_whose_step_before_the_evaluation_fails_is_served_after_it(empty_s
         return (yield from original(self, state, depsgraph, dt, *arguments, **options))
     monkeypatch.setattr(session_module.RigSession, "stepping", failing_before_evaluation)
     scene = empty_scene
-    armature, camera, ball = rig_with_ball(scene)
-    _keyed_ball(ball)
-    armature.eye_servo.live = True
-    live.reset()
+    armature, camera, ball = _live_on_keyed_ball(scene)
     for frame in range(1, 61):
         scene.frame_set(frame)
     assert len(failed) == 1                                    # tried once, then served after the evaluation
@@ -609,10 +615,7 @@ def test_a_chain_bone_removed_while_playing_leaves_the_rig_serving_on_the_chain_
     live = _registered("rig.live")
     pose_module = _registered("rig.pose")
     scene = empty_scene
-    armature, camera, ball = rig_with_ball(scene)
-    _keyed_ball(ball)
-    armature.eye_servo.live = True
-    live.reset()
+    armature, camera, ball = _live_on_keyed_ball(scene)
     for frame in range(1, 11):
         scene.frame_set(frame)
     entry = live._rigs[armature.as_pointer()]
