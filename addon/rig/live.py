@@ -166,7 +166,7 @@ def servo_live_rig(armature, scene, depsgraph, seen=None, dt=None):
                 reset_behavior(settings.behavior)
         settings.error_norm = float(np.linalg.norm(outcome.error))
         return _notes(entry, dt)
-    notes = _advance(entry, armature, depsgraph, frame, dt)
+    notes = _advance(entry, settings, depsgraph, frame, dt)
     if seen is not None and not entry.use_model:
         seen.clear()                                          # (it had the depsgraph evaluated with its pose)
     if PREDICT and not entry.tried and _unpredictable.get(key) != signature:
@@ -178,11 +178,11 @@ def servo_live_rig(armature, scene, depsgraph, seen=None, dt=None):
     return notes
 
 
-def _advance(entry, armature, depsgraph, frame, dt):
-    """One step of a live rig to ``frame``, its targets read from ``depsgraph``: the pose written, the error
-    shown, the frame keyed when recording. What the Status says. ``dt``: the scene's ``frame_time_step`` (a
-    handler reads it once for every rig)."""
-    run_step(_advancing(entry, armature.eye_servo, depsgraph, frame, dt))
+def _advance(entry, settings, depsgraph, frame, dt):
+    """One step of a live rig (``settings``: its ``eye_servo``) to ``frame``, its targets read from ``depsgraph``:
+    the pose written, the error shown, the frame keyed when recording. What the Status says. ``dt``: the scene's
+    ``frame_time_step`` (a handler reads it once for every rig)."""
+    run_step(_advancing(entry, settings, depsgraph, frame, dt))
     return _notes(entry, dt)
 
 
