@@ -18,7 +18,9 @@
   ``frame_change_pre`` (where the servo writes them): what the pose writes and their evaluation alone cost.
 
 Fresh scene per side, best of ``RUNS`` (five, as the issue measured), the sides taking turns; the
-floors best of ``FLOOR_RUNS``. Goal (the issue): ratio <= 8.
+floors best of ``FLOOR_RUNS``. Goal (the issue): ratio <= 8. ``# each frame at its fastest`` also gives
+each side's frames at their fastest over its runs, averaged (every crowd plays the same frames): the
+machine's spells, which last longer than a play, move it less than the best whole play.
 
     .venv/bin/python bench/crowd.py [--rigs=N]
 """
@@ -99,21 +101,30 @@ def build_crowd(side, rigs):
     return scene, armatures
 
 
-def play(scene):
+def play(scene, frame_times=None):
+    """The mean seconds of ``scene.frame_set(f)`` for f = 2..120 in sequence; ``frame_times``: a list each
+    frame's own seconds are appended to."""
     frames = range(FRAMES[0] + 1, FRAMES[1] + 1)
-    started = time.perf_counter()
-    for frame in frames:
-        scene.frame_set(frame)
-    return (time.perf_counter() - started) / len(frames)
+    clock = time.perf_counter
+    started = clock()
+    if frame_times is None:
+        for frame in frames:
+            scene.frame_set(frame)
+    else:
+        for frame in frames:
+            before = clock()
+            scene.frame_set(frame)
+            frame_times.append(clock() - before)
+    return (clock() - started) / len(frames)
 
 
-def time_side(servo, rigs):
+def time_side(servo, rigs, frame_times=None):
     """(seconds a frame, the rigs' Status messages, their image errors, the handlers' own seconds a frame
-    as (frame_change_pre, frame_change_post)) of one play on a fresh crowd."""
+    as (frame_change_pre, frame_change_post)) of one play on a fresh crowd (``frame_times``: as ``play``)."""
     with bench.captured_stdout():
         scene, armatures = build_crowd("servo" if servo else "native", rigs)
         with _handler_clock() as handlers:
-            per_frame = play(scene)
+            per_frame = play(scene, frame_times)
     frames = FRAMES[1] - FRAMES[0]
     status = [a.eye_servo.status for a in armatures if servo and a.eye_servo.status]
     errors = [a.eye_servo.error_norm for a in armatures] if servo else []
@@ -175,11 +186,14 @@ def main():
             rigs = int(argument.split("=", 1)[1])
     ours = native = float("inf")
     status, errors, handlers = [], [], (0.0, 0.0)
+    ours_frames, native_frames = [], []              # each run's frame times, frame by frame
     for _ in range(RUNS):
-        seconds, found, reached, spent = time_side(True, rigs)
+        ours_frames.append([])
+        seconds, found, reached, spent = time_side(True, rigs, ours_frames[-1])
         if seconds < ours:
             ours, status, errors, handlers = seconds, found, reached, spent
-        native = min(native, time_side(False, rigs)[0])
+        native_frames.append([])
+        native = min(native, time_side(False, rigs, native_frames[-1])[0])
     floors = {"post": float("inf"), "pre": float("inf")}
     for _ in range(FLOOR_RUNS):                          # (the two floors taking turns too)
         for when in floors:
@@ -189,6 +203,10 @@ def main():
           f"native_ms_per_frame={1000 * native:.2f} ratio={ours / native:.2f}")
     print(f"# blender {bpy.app.version_string}, python {sys.version.split()[0]}, "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; best of {RUNS} fresh crowds a side")
+    fastest_ours, fastest_native = (sum(map(min, zip(*runs))) / len(runs[0]) for runs in (ours_frames, native_frames))
+    print(f"# each frame at its fastest over the {RUNS} crowds a side, averaged: ours {1000 * fastest_ours:.2f} ms, "
+          f"native {1000 * fastest_native:.2f} ms, ratio {fastest_ours / fastest_native:.2f} (less moved by the "
+          "machine's spells than the totals)")
     print(f"# ours: {1000 * ours / rigs:.3f} ms a rig a frame; rigs reporting an error: {len(status)}"
           + (f" ({status[0]})" if status else ""))
     print(f"# ours: the handlers' own time {1000 * sum(handlers):.2f} ms a frame (frame_change_pre "

@@ -76,16 +76,21 @@ def reset():
 
 def settings_signature(armature):
     """What, if changed, needs a new session (chain, limits, law or targets: a session reads the
-    targets' settings once, ``RigSession.freeze_targets``)."""
+    targets' settings once, ``RigSession.freeze_targets``). (Each pointer and the behaviour read once: every
+    RNA read makes a new Python object, and a live crowd signs every rig every frame.)"""
     s = armature.eye_servo
-    targets = tuple((t.kind, t.object.name if t.object else "", t.enabled, t.weight, tuple(t.desired), t.radius,
-                     t.desired_radius, tuple(t.desired_corners), t.relation, tuple(t.desired_line), tuple(t.desired_lines),
-                     tuple(t.desired_ellipse), t.second_object.name if t.second_object else "") for t in s.targets)
-    return (s.camera.name if s.camera else "", s.root_bone, s.eye_bone, s.gain, s.limit_method, s.rho, s.rho1,
+    targets = []
+    for t in s.targets:
+        target, second = t.object, t.second_object
+        targets.append((t.kind, target.name if target else "", t.enabled, t.weight, tuple(t.desired), t.radius,
+                        t.desired_radius, tuple(t.desired_corners), t.relation, tuple(t.desired_line),
+                        tuple(t.desired_lines), tuple(t.desired_ellipse), second.name if second else ""))
+    camera, right, behavior = s.camera, s.right_camera, s.behavior
+    return (camera.name if camera else "", s.root_bone, s.eye_bone, s.gain, s.limit_method, s.rho, s.rho1,
             s.feedforward, s.use_root_translation, s.body_weight, s.eye_weight, s.body_speed, s.eye_speed,
-            s.walk_speed, targets, s.approach, s.behavior.enabled, s.behavior.threshold,
-            s.behavior.dwell_time, s.behavior.release_time, s.behavior.rearm_time, s.gaze_style, s.recentre_rate,
-            s.right_camera.name if s.right_camera else "")
+            s.walk_speed, tuple(targets), s.approach, behavior.enabled, behavior.threshold,
+            behavior.dwell_time, behavior.release_time, behavior.rearm_time, s.gaze_style, s.recentre_rate,
+            right.name if right else "")
 
 
 def key_frame(armature, state, frame, error, labels, previous=None):
@@ -131,7 +136,6 @@ def servo_live_rig(armature, scene, depsgraph, seen=None, dt=None):
     """One handler call for one live rig (raises RigError on bad input): what the Status should say.
     ``seen``: what the rigs served so far in this evaluation read of it (``Prediction.holds``, ``Prediction.build``);
     ``dt``: the scene's ``frame_time_step`` (None: read here)."""
-    settings = armature.eye_servo
     if dt is None:
         dt = frame_time_step(scene)
     key = armature.as_pointer()
@@ -149,6 +153,7 @@ def servo_live_rig(armature, scene, depsgraph, seen=None, dt=None):
         _unpredictable[key] = entry.signature
         del _rigs[key]
         entry = None
+    settings = armature.eye_servo
     signature = settings_signature(armature)
     advancing = entry is not None and entry.signature == signature and frame == entry.frame + max(1, scene.frame_step)
     if not advancing:
@@ -186,21 +191,26 @@ def _advance(entry, settings, depsgraph, frame, dt):
     return _notes(entry, dt)
 
 
-def _advancing(entry, settings, depsgraph, frame, dt, primitives=None, write=True):
+def _advancing(entry, settings, depsgraph, frame, dt, primitives=None, before=False):
     """``_advance`` as a generator of its law's steps (``RigSession.stepping``): ``run_steps`` takes many
     rigs' together; it returns nothing (the Status notes are made where they are shown). ``settings``: the rig's
-    ``eye_servo``; ``primitives``: its targets when predicted (else read from ``depsgraph``); ``write`` False:
-    the caller writes ``entry.state``."""
+    ``eye_servo``; ``primitives``: its targets when predicted (else read from ``depsgraph``). ``before``: the rig
+    is served before the evaluation (``on_frame_change_pre``): its root's frame taken as fixed while it steps
+    (checked after the evaluation: ``Prediction.holds``), its pose left for the caller to write."""
     session = entry.session
     use_model = entry.use_model
     if not use_model:
         entry.state.write()
         depsgraph.update()
-    outcome = yield from session.stepping(entry.state, depsgraph, dt, use_model=use_model, select=entry.perception,
-                                          rest_q=entry.rest_q, primitives=primitives)
+    session.static_root = before
+    try:
+        outcome = yield from session.stepping(entry.state, depsgraph, dt, use_model=use_model, select=entry.perception,
+                                              rest_q=entry.rest_q, primitives=primitives)
+    finally:
+        session.static_root = False
     entry.state, error, labels = outcome.state, outcome.error, outcome.labels
     entry.frame = frame
-    if write:
+    if not before:
         entry.state.write()
     if entry.perception is not None:
         entry.perception.save()
@@ -225,7 +235,8 @@ def on_frame_change_pre(scene):
     advance = max(1, scene.frame_step)
     dt = frame_time_step(scene)                 # (read once for every rig)
     here = scene.as_pointer()
-    present = {armature.as_pointer() for armature in live_armatures(scene)}   # (one unlinked from the scene: not served)
+    # the scene's armatures whose Live is on, just read (one unlinked from the scene, or whose Live is off: not served)
+    present = {armature.as_pointer() for armature in live_armatures(scene)}
     global _counted_for
     _counted_for = (here, scene.frame_current_final)
     serving, steppings = [], []
@@ -240,14 +251,14 @@ def on_frame_change_pre(scene):
         try:
             armature = entry.session.armature
             settings = armature.eye_servo
-            if not settings.live or settings.record or settings.behavior.enabled \
-                    or settings_signature(armature) != entry.signature:
+            # (passive perception is in the signature, and a rig started with it is never predicted)
+            if settings.record or settings_signature(armature) != entry.signature:
                 continue                                  # (the post handler serves it, starts it again, or leaves it)
         except Exception:                                 # (a deleted rig): the post handler says why
             _forget_prediction(key, entry)
             continue
         serving.append((key, entry, entry.state))
-        steppings.append(_served_before(entry, settings, frame, primitives, dt))
+        steppings.append(_advancing(entry, settings, None, frame, dt, primitives, before=True))
     # every rig's step at once, their law's steps in batched calls (``run_steps``); then the poses written one
     # after the other: a crowd's frame is faster so than with each pose written after its step (README, Benchmarks)
     stepped = []
@@ -283,17 +294,6 @@ def _views_ahead(entries):
                         if entry.session.model is not None])
 
 
-def _served_before(entry, settings, frame, primitives, dt):
-    """``_advancing`` of a rig served before the evaluation: its root's frame taken as fixed while it steps
-    (checked after the evaluation: ``Prediction.holds``), its pose left for the caller to write."""
-    session = entry.session
-    session.static_root = True
-    try:
-        yield from _advancing(entry, settings, None, frame, dt, primitives, write=False)
-    finally:
-        session.static_root = False
-
-
 def _forget_prediction(key, entry):
     """A rig whose step or pose write before the evaluation failed: it starts again (the step may have moved
     the session's estimates) and is served after the evaluation from then on."""
@@ -303,8 +303,9 @@ def _forget_prediction(key, entry):
 
 def _notes(entry, dt):
     """What the Status says while a rig plays: a bounded gain, a passive state that had to be reset."""
-    notes = (entry.perception.warning if entry.perception is not None else "", gain_note(entry.session.law.gain, dt))
-    return "; ".join(note for note in notes if note)
+    note = gain_note(entry.session.law.gain, dt)
+    warning = entry.perception.warning if entry.perception is not None else ""
+    return f"{warning}; {note}" if warning and note else warning or note
 
 
 #: per scene (``as_pointer``): [``_scene_counts``, its armatures, frames since they were scanned]

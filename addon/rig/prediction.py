@@ -108,8 +108,8 @@ class Prediction:
         are kept (a crowd looking at one ball reads it once), and whether they are where a trajectory
         has them (the rigs that share it: checked once); the caller empties it when it has the depsgraph
         evaluated again."""
-        for obj in self.objects:
-            verdict_key = (self.trajectory, obj.name_full)
+        for index, obj in enumerate(self.objects):
+            verdict_key = (self.trajectory, index)         # (the trajectory's objects, in its order: no name read)
             verdict = None if seen is None else seen.get(verdict_key)
             if verdict is None:
                 world = None if seen is None else seen.get(obj.name_full)

@@ -279,6 +279,14 @@ HUMAN_LONGEST_FRAME = 0.1
 HEAD_PROPENSITY = 0.15
 
 
+def _read_only(array):
+    """A read-only copy of ``array``: a session's joint weights, which a crowd's batched law knows by identity
+    (``servo.batch``)."""
+    array = np.array(array, dtype=float)
+    array.flags.writeable = False
+    return array
+
+
 def _answers(requests):
     """What each request of ``run_steps``' round gets: its J (``JacobianRequest``) or its step of the law,
     each kind together; an exception as a value."""
@@ -325,9 +333,9 @@ class RigSession:
         self.human = settings.gaze_style == "HUMAN"
         self.shift = GazeShift()                  # the human gaze shift under way (its reference)
         self._tracking = {}                       # dt -> the law that tracks the shift's reference in one frame
-        self.weights = self.leading_weights = self.chain.weights
+        self.weights = self.leading_weights = _read_only(self.chain.weights)
         if self.human and self.chain.eye_joint:   # the eye leads: the rest of the chain is slower to move
-            self.leading_weights = np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * shared_weights(self.chain)
+            self.leading_weights = _read_only(np.where(self.chain.eye_mask, 1.0, HEAD_PROPENSITY) * shared_weights(self.chain))
         self.recentre_rate = settings.recentre_rate
         self.wides = [set() for _ in self.chain.cameras]    # per eye: the targets out of its view (equidistant)
         self.wide = self.wides[0]

@@ -286,15 +286,19 @@ _known_scales = {}
 
 def _scales(weights, n):
     """(D = sqrt(w) of each rig's weights (rigs, n), which rigs' weights are valid: the others' rows are 1,
-    and each of those rigs' steps refuses them alone), kept per n and the weights' shapes and values; None
-    when they are not numbers."""
+    and each of those rigs' steps refuses them alone), kept per n and the weights' shapes and values (read-only
+    arrays of floats that own their data, which a rig's session passes every frame: per the arrays themselves,
+    kept with it; a read-only view may change with its base); None when they are not numbers."""
+    fixed = all(type(w) is np.ndarray and not w.flags.writeable and w.base is None and w.dtype == np.float64
+                for w in weights)
     try:
-        key = (n, tuple(None if w is None else (np.shape(w), np.asarray(w, dtype=float).tobytes()) for w in weights))
+        key = (n, tuple(map(id, weights))) if fixed else \
+            (n, tuple(None if w is None else (np.shape(w), np.asarray(w, dtype=float).tobytes()) for w in weights))
     except (TypeError, ValueError):
         return None
     found = _known_scales.get(key)
     if found is not None:
-        return found
+        return found[:2]
     count = len(weights)
     rows = []
     valid = np.ones(count, dtype=bool)
@@ -309,5 +313,5 @@ def _scales(weights, n):
     scale.flags.writeable = valid.flags.writeable = False
     if len(_known_scales) >= 16:
         _known_scales.clear()
-    found = _known_scales[key] = (scale, valid)
-    return found
+    _known_scales[key] = (scale, valid, weights if fixed else None)    # (read-only arrays kept: their ids stay theirs)
+    return scale, valid

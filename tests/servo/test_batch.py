@@ -220,3 +220,41 @@ def test_groups_of_other_sizes_never_share_their_stacked_weights():
     for requests in calls:
         for ours, theirs in zip(batch.servo_steps(requests), [_alone(r) for r in requests]):
             _same(ours, theirs)
+
+
+def test_weights_known_by_identity_only_while_read_only():
+    """A crowd's sessions pass the same read-only weights every frame, which the batch knows by identity; a
+    writable array, or a read-only view of one, is known by its values, so weights changed in place between
+    two calls are the new ones. Either way each rig's step is the law's."""
+    rng = np.random.default_rng(11)
+    requests = [_request(rng, 3, 9) for _ in range(6)]
+    fixed = []
+    for request in requests:
+        w = request[6].copy()
+        w.flags.writeable = False
+        fixed.append(w)
+    read_only = [r[:6] + (w,) + r[7:] for r, w in zip(requests, fixed)]
+    for _ in range(2):                                          # (the second call: the weights known by identity)
+        for ours, theirs in zip(batch.servo_steps(read_only), [_alone(r) for r in read_only]):
+            _same(ours, theirs)
+    assert (9, tuple(map(id, fixed))) in batch._known_scales   # (kept with the arrays themselves)
+    writable = [r[:6] + (r[6].copy(),) + r[7:] for r in requests]
+    before = batch.servo_steps(writable)
+    for r in writable:
+        r[6][:] = rng.uniform(0.2, 2.0, 9)                      # (the same arrays, other weights)
+    after = batch.servo_steps(writable)
+    for ours, theirs in zip(after, [_alone(r) for r in writable]):
+        _same(ours, theirs)
+    assert not np.allclose(before[0].velocity, after[0].velocity)
+    bases = [r[6].copy() for r in requests]                     # read-only views of weights that change
+    views = []
+    for base in bases:
+        view = base.view()
+        view.flags.writeable = False
+        views.append(view)
+    viewed = [r[:6] + (v,) + r[7:] for r, v in zip(requests, views)]
+    batch.servo_steps(viewed)
+    for base in bases:
+        base[:] = rng.uniform(0.2, 2.0, 9)
+    for ours, theirs in zip(batch.servo_steps(viewed), [_alone(r) for r in viewed]):
+        _same(ours, theirs)
