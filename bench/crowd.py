@@ -105,17 +105,13 @@ def play(scene, frame_times=None):
     """The mean seconds of ``scene.frame_set(f)`` for f = 2..120 in sequence; ``frame_times``: a list each
     frame's own seconds are appended to."""
     frames = range(FRAMES[0] + 1, FRAMES[1] + 1)
+    times = [] if frame_times is None else frame_times
     clock = time.perf_counter
-    started = clock()
-    if frame_times is None:
-        for frame in frames:
-            scene.frame_set(frame)
-    else:
-        for frame in frames:
-            before = clock()
-            scene.frame_set(frame)
-            frame_times.append(clock() - before)
-    return (clock() - started) / len(frames)
+    for frame in frames:
+        before = clock()
+        scene.frame_set(frame)
+        times.append(clock() - before)
+    return sum(times[-len(frames):]) / len(frames)
 
 
 def time_side(servo, rigs, frame_times=None):
